@@ -9,10 +9,15 @@ from model.errors import (
     SingularCovarianceError,
 )
 from model.gaussian import Gaussian, decontextualize
+from model.metrics import diversity, mean_squared_acceleration, reward
 from model.promp import ProMP
+from model.segments import find_segments
 from model.writhe import gli_matrix, linking_number, polyline_writhe, segment_gli
+from model.writhe_promp import MODES, WritheProMP, WritheSamples
+from model.writhe_vector import writhe_vectors
 
 __all__ = [
+    "MODES",
     "Curvature",
     "Gaussian",
     "InsufficientDataError",
@@ -21,11 +26,18 @@ __all__ = [
     "NotFittedError",
     "ProMP",
     "SingularCovarianceError",
+    "WritheProMP",
+    "WritheSamples",
     "curvature_from_derivatives",
     "curvature_from_samples",
     "decontextualize",
+    "diversity",
+    "find_segments",
     "gli_matrix",
     "linking_number",
+    "mean_squared_acceleration",
     "polyline_writhe",
+    "reward",
     "segment_gli",
+    "writhe_vectors",
 ]

@@ -55,7 +55,12 @@ class ProMP:
         Basis functions per DoF.
     ridge : float
         Ridge term added to Phi^T Phi in the per-demo weight fit (absolute, like
-        ``movement_primitives``' ``lmbda``).
+        ``movement_primitives``' ``lmbda``). The default basis is wide (smooth curvature), which
+        makes Phi^T Phi ill-conditioned (cond ~ 1e13): with a negligible ridge (1e-8) the weights
+        of demos 0.2 m across reach thousands of metres in directions that cancel (weight
+        covariance trace ~ 1e3-1e4 m^2). The default 1e-6 cuts that by ~50x while keeping the
+        curvature of a fitted circle within 0.5% and the reconstruction error near 1 mm; 1e-4
+        tames the weights fully (trace ~ 1 m^2) but biases curvature by a few percent.
     cov_regularization : float
         Added to the diagonal of the weight covariance (units of the weights squared, m^2).
     width : float, optional
@@ -80,7 +85,7 @@ class ProMP:
     def __init__(
         self,
         n_basis: int = 20,
-        ridge: float = 1e-8,
+        ridge: float = 1e-6,
         cov_regularization: float = 1e-6,
         width: float | None = None,
     ):

@@ -86,7 +86,9 @@ def test_curvature_of_a_promp_fitted_to_a_planar_circle():
     r = 0.3
     t = np.linspace(0, 2, 150)
     demos = [np.c_[r * np.cos(np.pi * t + e), r * np.sin(np.pi * t + e)] for e in (0, 0.01)]
-    promp = ProMP(n_basis=20).fit(demos, [t, t])
+    # Negligible ridge: this checks the analytic-derivative curvature, not the ridge's bias
+    # (the default ridge bends the first and last tenth by ~1.5%, see ProMP).
+    promp = ProMP(n_basis=20, ridge=1e-10).fit(demos, [t, t])
     c = promp.curvature()
     assert c.centers.shape == (150, 3)
     np.testing.assert_allclose(c.kappa[15:-15], 1 / r, rtol=5e-3)

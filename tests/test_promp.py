@@ -114,7 +114,8 @@ def test_ragged_demos_with_their_own_times():
         zk = tk / tk[-1]
         times.append(tk + 7.0)  # start times other than 0 are shifted away
         demos.append(np.interp(zk, t, Y[k, :, 0])[:, None] * [1.0, 2.0, 3.0])
-    ragged = ProMP(n_basis=10).fit(demos, times)
+    # A negligible ridge: this checks the phase mapping of ragged demos, not the ridge's bias.
+    ragged = ProMP(n_basis=10, ridge=1e-8).fit(demos, times)
     assert ragged.duration_ == pytest.approx(np.mean([3.0, 4.0, 5.0, 6.0]))
     assert ragged.n_steps_ == round(np.mean([60, 100, 150, 230]))
     tq = np.linspace(0, ragged.duration_, 100)  # phase grid of the shared basis
