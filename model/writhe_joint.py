@@ -148,6 +148,56 @@ class WritheJoint:
             writhe.append(self.w_mean + self.w_scale * w)
         return np.array(omega), np.array(writhe)
 
+    def _gain(self, given: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Gain Sigma_tg Sigma_gg^-1 and conditional covariance of ``target`` given ``given``."""
+        cov = self.gaussian.cov
+        factor = linalg.cho_factor(cov[np.ix_(given, given)], lower=True)
+        cross = cov[np.ix_(given, target)]
+        gain = linalg.cho_solve(factor, cross).T
+        cond = cov[np.ix_(target, target)] - gain @ cross
+        return gain, 0.5 * (cond + cond.T)
+
+    def sample_per_context(self, contexts, writhe_scale: float | None,
+                           rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None]:
+        """One draw for each row of ``contexts`` (n, d_s), Eq. (12) batched.
+
+        Every conditional covariance is shared by all contexts and every conditional mean is
+        affine in the context, so each gain is factorized once for all rows.
+
+        Parameters
+        ----------
+        contexts : array_like, shape (n, d_s)
+        writhe_scale : float or None
+            None: omega_i ~ p(omega | s_i) (``baseline``). Otherwise
+            w_i ~ N(mu_{w|s_i}, writhe_scale * Sigma_{w|s}), then omega_i ~ p(omega | w_i, s_i).
+        rng : numpy.random.Generator
+
+        Returns
+        -------
+        omega : ndarray, shape (n, n_w)
+        writhe : ndarray, shape (n, d_w) or None
+        """
+        rng = check_rng(rng)
+        if self.s_mean is None:
+            raise InvalidInputError("the model was fitted without contexts; pass context=None")
+        c = as_finite_array(contexts, "contexts", ndim=2, last=self.d_s)
+        s = (c - self.s_mean) / self.s_scale
+        g = self.gaussian
+        iw, is_, io = g.blocks["w"], g.blocks["s"], g.blocks["omega"]
+        zeros = np.zeros(len(io))
+        if writhe_scale is None:
+            gain, cov = self._gain(is_, io)
+            noise = Gaussian(zeros, cov, regularization=0.0).sample(len(s), rng)
+            return g.mean[io] + (s - g.mean[is_]) @ gain.T + noise, None
+        gain_w, cov_w = self._gain(is_, iw)
+        spread = Gaussian(np.zeros(len(iw)), cov_w, regularization=0.0).sample(len(s), rng)
+        w = g.mean[iw] + (s - g.mean[is_]) @ gain_w.T + np.sqrt(writhe_scale) * spread
+        ia = np.concatenate([iw, is_])
+        gain, cov = self._gain(ia, io)
+        noise = Gaussian(zeros, cov, regularization=0.0).sample(len(s), rng)
+        omega = g.mean[io] + (np.hstack([w, s]) - g.mean[ia]) @ gain.T + noise
+        return omega, self.w_mean + self.w_scale * w
+
     def sample_weights_given_writhe(self, writhe, context, rng: np.random.Generator):
         """omega ~ p(omega | w_i, s) for each row w_i of ``writhe`` (n, d_w), Eq. (12).
 

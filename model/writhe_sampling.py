@@ -36,7 +36,7 @@ class WritheSamples:
         ProMP weights omega.
     writhe : ndarray, shape (n, n_chunks * n_segments) or None
         The writhe each trajectory was conditioned on (None in ``baseline``).
-    context : ndarray, shape (n_context,) or None
+    context : ndarray, shape (n_context,) or (n, n_context), or None
     mode : str
         One of :data:`MODES`, or ``"perturb"``.
     """
@@ -59,7 +59,7 @@ class WritheSampler:
     """
 
     def _result(self, omega, writhe, context, mode, times, duration) -> WritheSamples:
-        if context is not None:
+        if context is not None and np.ndim(context) < 2:
             context = as_finite_array(context, "context", ndim=(0, 1)).reshape(-1)
         pos, vel, acc = self.promp_.trajectory(omega, times, duration)
         p = self.promp_
@@ -87,7 +87,9 @@ class WritheSampler:
         Parameters
         ----------
         n : int
-        context : array_like, shape (n_context,), optional
+        context : array_like, shape (n_context,) or (n, n_context), optional
+            One context for all samples, or one per sample (e.g. 1000 random situations,
+            as in Sect. 4); per-sample contexts are not combined with ``conditioned``.
         mode : str
             ``baseline``, ``writhe``, ``writhe-mean``, ``tempered`` or ``conditioned``.
         beta : float in [0, 1]
@@ -112,6 +114,15 @@ class WritheSampler:
             raise InvalidInputError(f"beta must be in [0, 1], got {beta}")
         if (writhe is not None) != (mode == "conditioned"):
             raise InvalidInputError("pass writhe=... exactly when mode='conditioned'")
+        scale = {"writhe": 1.0, "writhe-mean": 0.0, "tempered": beta}.get(mode)
+        if context is not None and np.ndim(context) == 2:
+            if len(context) != n or mode == "conditioned":
+                raise InvalidInputError(
+                    f"per-sample contexts need n={n} rows and a mode other than 'conditioned', "
+                    f"got {len(context)} rows with mode {mode!r}"
+                )
+            omega, w = self.joint_.sample_per_context(context, scale, rng)
+            return self._result(omega, w, np.asarray(context, float), mode, times, duration)
         if mode == "baseline":
             omega = self.conditional(context).sample(n, rng)
             return self._result(omega, None, context, mode, times, duration)
@@ -122,7 +133,6 @@ class WritheSampler:
             w = np.broadcast_to(w, (n, w.shape[1])).copy()
         else:
             p_w = self.writhe_distribution(context)
-            scale = {"writhe": 1.0, "writhe-mean": 0.0, "tempered": beta}[mode]
             w = p_w.mean + np.sqrt(scale) * (p_w.sample(n, rng) - p_w.mean)
         omega = self.joint_.sample_weights_given_writhe(w, context, rng)
         return self._result(omega, w, context, mode, times, duration)

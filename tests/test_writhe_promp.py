@@ -291,3 +291,28 @@ def test_bad_input(fitted, data):
         fitted.perturb(99, 0.1, contexts[0])
     with pytest.raises(ModelError):
         fitted.sample(3, contexts[0], mode="conditioned", writhe=np.zeros(3), rng=rng)
+
+
+def test_per_sample_contexts_follow_each_context(fitted, data):
+    """A batch with one context per sample draws from p(. | s_i) for each row (Eq. (12))."""
+    contexts = data[1][:5]
+    res = fitted.sample(5, contexts, mode="writhe-mean", rng=np.random.default_rng(0))
+    for ctx, w in zip(contexts, res.writhe, strict=True):
+        np.testing.assert_allclose(w, fitted.writhe_distribution(ctx).mean, rtol=1e-9, atol=1e-12)
+    assert res.context.shape == contexts.shape
+    # Many rows of one context: the batch path matches the single-context conditional.
+    n, ctx = 4000, data[1][3]
+    for mode in ("baseline", "writhe"):
+        batch = fitted.sample(n, np.tile(ctx, (n, 1)), mode=mode, rng=np.random.default_rng(4))
+        z_mean, ratio = _moments_in_top_directions(batch.weights, fitted.conditional(ctx))
+        assert np.all(np.abs(z_mean) < 5), mode
+        assert np.all(np.abs(ratio - 1) < 6 * np.sqrt(2 / n)), (mode, ratio)
+
+
+def test_per_sample_contexts_are_checked(fitted, fitted_free, data):
+    with pytest.raises(InvalidInputError):
+        fitted.sample(4, data[1][:5], mode="baseline")
+    with pytest.raises(InvalidInputError):
+        fitted.sample(5, data[1][:5], mode="conditioned", writhe=fitted.writhe_[0])
+    with pytest.raises(InvalidInputError):
+        fitted_free.sample(5, data[1][:5], mode="baseline")
