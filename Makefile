@@ -16,7 +16,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m scenarios.quickstart --out $(OUT)/quickstart
+	MPLBACKEND=Agg $(BIN)/python -m executor run feeding --out $(OUT)/feeding
 
 test: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q

@@ -107,10 +107,10 @@ def _radius_plot(model: WritheProMP, path: Path) -> None:
     plt.close(fig)
 
 
-def _segments_plot(model: WritheProMP, demos: np.ndarray, path: Path) -> None:
+def _segments_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> None:
     fig = plt.figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
-    for d in _xyz(demos):
+    for d in demos:
         ax.plot(*d.T, color="gold", lw=0.6, alpha=0.6)
     ystar = _xyz(model.trajectory(model.mean_weights_)[0])
     ax.plot(*ystar.T, "b--", lw=1.5, label="Y*")
@@ -141,16 +141,18 @@ def _perturbation_plot(model: WritheProMP, context, path: Path) -> None:
     plt.close(fig)
 
 
-def _samples_plot(model: WritheProMP, demos: np.ndarray, context, path: Path) -> dict:
+def _samples_plot(model: WritheProMP, demos: list[np.ndarray], context, path: Path,
+                  seed: int) -> dict:
     modes = [("baseline", 1.0), ("writhe", 1.0), ("writhe-mean", 1.0), ("tempered", 0.5)]
     fig = plt.figure(figsize=(5 * len(modes), 5))
     stats = {}
     for i, (mode, beta) in enumerate(modes):
-        res = model.sample(200, context, mode=mode, beta=beta, rng=np.random.default_rng(i))
+        res = model.sample(200, context, mode=mode, beta=beta,
+                           rng=np.random.default_rng([seed, i]))
         msa = mean_squared_acceleration(res.accelerations)
         stats[mode] = {"msa_mean": float(msa.mean()), "diversity_m": diversity(res.positions)}
         ax = fig.add_subplot(1, len(modes), i + 1, projection="3d")
-        for d in _xyz(demos):
+        for d in demos:
             ax.plot(*d.T, color="gold", lw=0.6)
         for p in _xyz(res.positions[:15]):
             ax.plot(*p.T, "r--", lw=0.7)
@@ -161,20 +163,22 @@ def _samples_plot(model: WritheProMP, demos: np.ndarray, context, path: Path) ->
     return stats
 
 
-def plot_model(model: WritheProMP, demos, out_dir, context=None) -> dict:
+def plot_model(model: WritheProMP, demos, out_dir, context=None, seed: int = 0) -> dict:
     """Write the four figures of a fitted model (module docstring) to ``out_dir``.
 
     Parameters
     ----------
     model : WritheProMP
         Fitted; the filtration figure needs ``discovery_`` (absent after ``load``: skipped).
-    demos : array_like, shape (n_demos, n_steps, n_dofs)
-        The demonstrations, drawn in yellow.
+    demos : array_like (n_demos, n_steps, n_dofs), list of (n_steps_i, n_dofs), or Demos
+        The demonstrations (any lengths), drawn in yellow.
     out_dir : str or Path
         Created if missing.
     context : array_like, shape (n_context,), optional
         Context for the perturbations and samples; default the first demo's when the model
         has contexts.
+    seed : int
+        Seeds the samples drawn for the figures.
 
     Returns
     -------
@@ -183,7 +187,7 @@ def plot_model(model: WritheProMP, demos, out_dir, context=None) -> dict:
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    demos = np.asarray(demos, dtype=float)
+    demos = [_xyz(np.asarray(d, dtype=float)) for d in getattr(demos, "positions", demos)]
     if context is None and model.contexts_ is not None:
         context = model.contexts_[0]
     figs = {}
@@ -197,7 +201,7 @@ def plot_model(model: WritheProMP, demos, out_dir, context=None) -> dict:
     figs["perturbations"] = out / "perturbations.png"
     _perturbation_plot(model, context, figs["perturbations"])
     figs["samples"] = out / "samples.png"
-    stats = _samples_plot(model, demos, context, figs["samples"])
+    stats = _samples_plot(model, demos, context, figs["samples"], seed)
     return {"figures": {k: str(v) for k, v in figs.items()}, "samples": stats}
 
 

@@ -1,0 +1,272 @@
+"""Objective terms of the differential-IK QP over the joint velocity command ``v`` (rad/s).
+
+Each task adds ``1/2 ||A v - b||^2_W`` to the objective, i.e. ``H += A^T W A`` and
+``c -= A^T W b`` for the QP ``min 1/2 v^T H v + c^T v``. Targets are velocities: a feedforward
+reference plus a proportional correction of the current error (closed-loop inverse
+kinematics), all in the base frame.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pinocchio as pin
+import scipy.linalg.lapack
+
+from controllers.errors import InvalidConfigurationError
+from controllers.panda import Kinematics
+
+
+def _nonnegative(value: float, name: str, allow_inf: bool = False) -> float:
+    value = float(value)
+    if not (value >= 0 and (allow_inf or math.isfinite(value))):
+        raise InvalidConfigurationError(f"{name} must be finite and >= 0, got {value}")
+    return value
+
+
+def _diagonal(H: np.ndarray) -> np.ndarray:
+    """Writable view of the diagonal of a C-contiguous square matrix."""
+    if not H.flags.c_contiguous:
+        raise ValueError("H must be C-contiguous (a QPWorkspace array)")
+    return H.reshape(-1)[:: H.shape[0] + 1]
+
+
+class FrameTask:
+    """Track a TCP position and orientation.
+
+    Desired twist ``xi = [v_ref + k_p e_p; w_ref + k_o e_o]`` with ``e_p = p_ref - p`` and the
+    world-frame rotation error ``e_o = log3(R_ref R^T)``; cost
+    ``1/2 (w_p ||J_v v - xi_v||^2 + w_o ||J_w v - xi_w||^2)``. For large errors the gain drops
+    to ``sqrt(2 d / |e|)`` (feedback speed ``sqrt(2 d |e|)``, the largest that deceleration
+    ``d`` stops within the error), so that joint acceleration limits do not turn a large
+    error into a limit cycle.
+
+    Parameters
+    ----------
+    position_weight, orientation_weight : float
+        Weights of the translation and rotation rows (per (m/s)^2 and per (rad/s)^2).
+    position_gain, orientation_gain : float
+        Proportional feedback gains (1/s).
+    position_deceleration, orientation_deceleration : float
+        ``d`` of the square-root law (m/s^2, rad/s^2); inf keeps the loop proportional.
+
+    Attributes
+    ----------
+    error : numpy.ndarray, shape (6,)
+        ``[e_p (m); e_o (rad)]`` at the last :meth:`contribute`.
+    position_error, orientation_error : float
+        ``|e_p|`` (m) and ``|e_o|`` (rad) at the last :meth:`contribute`.
+    """
+
+    def __init__(self, position_weight: float = 1.0, orientation_weight: float = 1.0,
+                 position_gain: float = 100.0, orientation_gain: float = 100.0,
+                 position_deceleration: float = np.inf,
+                 orientation_deceleration: float = np.inf) -> None:
+        self.position_weight = _nonnegative(position_weight, "position_weight")
+        self.orientation_weight = _nonnegative(orientation_weight, "orientation_weight")
+        self.position_gain = _nonnegative(position_gain, "position_gain")
+        self.orientation_gain = _nonnegative(orientation_gain, "orientation_gain")
+        self._w = np.repeat([self.position_weight, self.orientation_weight], 3)[:, None]
+        self._gains = np.repeat([self.position_gain, self.orientation_gain], 3)
+        self.position_deceleration = _nonnegative(position_deceleration,
+                                                  "position_deceleration", allow_inf=True)
+        self.orientation_deceleration = _nonnegative(orientation_deceleration,
+                                                     "orientation_deceleration", allow_inf=True)
+        self._kp_cap = math.sqrt(2.0 * self.position_deceleration)
+        self._ko_cap = math.sqrt(2.0 * self.orientation_deceleration)
+        self._gains_sat = self._gains.copy()
+        self.position_error = 0.0
+        self.orientation_error = 0.0
+        self._unit_weights = self.position_weight == self.orientation_weight == 1.0
+        self._xi = np.zeros(6)
+        self.target_position = np.zeros(3)
+        self.target_rotation = np.eye(3)
+        self.target_velocity: np.ndarray | None = None
+        self.target_angular_velocity: np.ndarray | None = None
+        self.error = np.zeros(6)
+        # Views of the halves, made once (slicing costs as much as the arithmetic at n = 3).
+        self._e_p, self._e_o = self.error[:3], self.error[3:]
+        self._xi_p, self._xi_o = self._xi[:3], self._xi[3:]
+        self._R_err = np.zeros((3, 3))
+        self._n = -1
+
+    def set_target(self, position: np.ndarray, rotation: np.ndarray,
+                   velocity: np.ndarray | None = None,
+                   angular_velocity: np.ndarray | None = None) -> None:
+        """Set the reference pose (m, (3, 3)) and twist (m/s, rad/s; None for zero).
+
+        The arrays are referenced, not copied (this runs every control period): they are read
+        at the next :meth:`contribute`.
+        """
+        self.target_position = position
+        self.target_rotation = rotation
+        self.target_velocity = velocity
+        self.target_angular_velocity = angular_velocity
+
+    def _allocate(self, n: int) -> None:
+        self._n = n
+        self._WJ = np.zeros((6, n))
+        self._H = np.zeros((n, n))
+        self._g = np.zeros(n)
+
+    def twist(self, kin: Kinematics) -> np.ndarray:
+        """Desired TCP twist ``xi`` (m/s, rad/s), shape (6,), at the kinematics ``kin``.
+
+        Updates :attr:`error`, :attr:`position_error` and :attr:`orientation_error`. The
+        returned array is a buffer of this task, overwritten by the next call.
+        """
+        np.subtract(self.target_position, kin.position, out=self._e_p)
+        self._e_o[...] = pin.log3(np.dot(self.target_rotation, kin.rotation.T,
+                                         out=self._R_err))
+        el = self.error.tolist()
+        self.position_error = pe = math.hypot(el[0], el[1], el[2])
+        self.orientation_error = oe = math.hypot(el[3], el[4], el[5])
+        gains = self._gains
+        # Square-root law far from the target: the feedback speed sqrt(2 d e) is one that can
+        # still be stopped within the error at deceleration d, so a large error is closed
+        # without the overshoot of a saturated proportional loop.
+        kp = min(self.position_gain, self._kp_cap / math.sqrt(pe or 1.0))
+        ko = min(self.orientation_gain, self._ko_cap / math.sqrt(oe or 1.0))
+        if kp < self.position_gain or ko < self.orientation_gain:
+            gains = self._gains_sat
+            gains[:3] = kp
+            gains[3:] = ko
+        xi = np.multiply(self.error, gains, out=self._xi)
+        if self.target_velocity is not None:
+            np.add(self._xi_p, self.target_velocity, out=self._xi_p)
+        if self.target_angular_velocity is not None:
+            np.add(self._xi_o, self.target_angular_velocity, out=self._xi_o)
+        return xi
+
+    def normal_equations(self, kin: Kinematics, H: np.ndarray, g: np.ndarray) -> None:
+        """Write ``H = J^T W J`` (n, n) and ``g = J^T W xi`` (n,) in place (overwrite).
+
+        The task's cost is ``1/2 v^T H v - g^T v`` plus a constant; :meth:`contribute` adds
+        it to a QP, the controller writes it directly as the first term of its objective.
+        """
+        J = kin.jacobian
+        if J.shape[1] != self._n:
+            self._allocate(J.shape[1])
+        xi = self.twist(kin)
+        if self._unit_weights:  # W = I: skip a (6, n) product every control period
+            WJ = J
+        else:
+            WJ = np.multiply(self._w, J, out=self._WJ)
+        np.dot(J.T, WJ, out=H)
+        np.dot(xi, WJ, out=g)
+
+    def contribute(self, kin: Kinematics, H: np.ndarray, c: np.ndarray) -> None:
+        """Add this task to ``H`` (n, n) and ``c`` (n,) in place."""
+        n = kin.jacobian.shape[1]
+        if n != self._n:
+            self._allocate(n)
+        self.normal_equations(kin, self._H, self._g)
+        H += self._H
+        c -= self._g
+
+
+class PostureTask:
+    """Pull the joints toward a reference posture (regularizes the redundant direction).
+
+    Cost ``1/2 w ||v - k (q_ref - q)||^2``.
+
+    Parameters
+    ----------
+    target : numpy.ndarray, shape (n,)
+        Reference posture (rad).
+    weight : float
+        Weight per (rad/s)^2; keep it small against the frame task.
+    gain : float
+        Proportional gain (1/s).
+    """
+
+    def __init__(self, target: np.ndarray, weight: float = 1e-3, gain: float = 1.0) -> None:
+        self.weight = _nonnegative(weight, "posture weight")
+        self.gain = _nonnegative(gain, "posture gain")
+        self.target = np.array(target, dtype=float)
+        self._buf = np.empty_like(self.target)
+        self._diag_of: np.ndarray | None = None
+
+    def gradient(self, q: np.ndarray) -> np.ndarray:
+        """Linear term ``w k (q - q_ref)`` of the cost at ``q`` (rad), shape (n,).
+
+        The quadratic term is ``w I``. The returned array is a buffer of this task,
+        overwritten by the next call.
+        """
+        buf = np.subtract(q, self.target, out=self._buf)
+        buf *= self.gain * self.weight
+        return buf
+
+    def contribute(self, kin: Kinematics, H: np.ndarray, c: np.ndarray) -> None:
+        """Add this task to ``H`` (n, n) and ``c`` (n,) in place."""
+        c += self.gradient(kin.q)
+        if H is not self._diag_of:
+            self._diag_of, self._diag = H, _diagonal(H)
+        self._diag += self.weight
+
+
+class DampingTask:
+    """Levenberg–Marquardt damping ``1/2 lambda ||v||^2`` that grows near singularities.
+
+    ``lambda = damping + singular_damping (1 - w / w0)^2`` when the manipulability
+    ``w = sqrt(det(J J^T))`` (Yoshikawa) drops below ``w0``, else ``damping`` (the damped
+    least-squares rule of Nakamura and Hanafusa). Near a singularity the damping trades
+    tracking accuracy for bounded joint velocities.
+
+    Parameters
+    ----------
+    damping : float
+        Base damping per (rad/s)^2, >= 0.
+    singular_damping : float
+        Extra damping at ``w = 0``, >= 0.
+    manipulability_threshold : float
+        ``w0``, manipulability below which the extra damping starts, >= 0.
+
+    Attributes
+    ----------
+    value : float
+        ``lambda`` at the last :meth:`contribute`.
+    manipulability : float
+        ``w`` at the last :meth:`contribute`.
+    """
+
+    def __init__(self, damping: float = 1e-6, singular_damping: float = 1e-2,
+                 manipulability_threshold: float = 0.01) -> None:
+        self.damping = _nonnegative(damping, "damping")
+        self.singular_damping = _nonnegative(singular_damping, "singular_damping")
+        self.manipulability_threshold = _nonnegative(manipulability_threshold,
+                                                     "manipulability_threshold")
+        self.value = self.damping
+        self.manipulability = np.inf
+        self._JJt = np.zeros((0, 0))
+        self._diag_of: np.ndarray | None = None
+
+    def lambda_at(self, jacobian: np.ndarray) -> float:
+        """Damping ``lambda`` for a Jacobian of shape (m, n), m <= n."""
+        m = jacobian.shape[0]
+        if self._JJt.shape != (m, m):
+            self._JJt = np.empty((m, m))
+        JJt = np.dot(jacobian, jacobian.T, out=self._JJt)
+        # det(J J^T) = prod(diag(L))^2 for the Cholesky factor L; a failed factorization
+        # (info > 0) means J J^T is singular to machine precision, i.e. w = 0.
+        L, info = scipy.linalg.lapack.dpotrf(JJt, lower=1, clean=0)
+        w = math.prod(L.diagonal().tolist()) if info == 0 else 0.0
+        self.manipulability = w
+        w0 = self.manipulability_threshold
+        lam = self.damping
+        if w < w0:
+            lam += self.singular_damping * (1.0 - w / w0) ** 2
+        return lam
+
+    def update(self, jacobian: np.ndarray) -> float:
+        """Set :attr:`value` (and :attr:`manipulability`) for ``jacobian`` and return it."""
+        self.value = lam = self.lambda_at(jacobian)
+        return lam
+
+    def contribute(self, kin: Kinematics, H: np.ndarray, c: np.ndarray) -> None:
+        """Add ``lambda I`` to ``H`` (n, n) in place."""
+        self.update(kin.jacobian)
+        if H is not self._diag_of:
+            self._diag_of, self._diag = H, _diagonal(H)
+        self._diag += self.value

@@ -1,0 +1,276 @@
+"""The simulated Franka Panda: PyBullet, headless by default, driven by joint torques.
+
+Why torque control: the arm is driven by computed torques (``τ = RNEA(q, q̇, q̈_des)``, see
+:mod:`executor.loop`) clipped to the Panda's torque limits, so the executed accelerations and
+torques are consequences of the rigid-body dynamics and the torque limits, not of a motor that
+PyBullet's solver makes follow any command it is given. For that to be consistent with the
+Pinocchio model used for the torques:
+
+- the default velocity motors PyBullet puts on every joint are disabled (velocity control with
+  zero force), otherwise they act as brakes;
+- the URDF's joint damping and PyBullet's default link damping (0.04 linear and angular) are set
+  to zero, because Pinocchio's inverse dynamics has neither;
+- the fingers are held at the position Pinocchio locks them at (0 m, closed) by a position motor
+  within their force limit.
+
+PyBullet has no joint-acceleration readout, so the loop takes it from velocity differences.
+Each simulator owns a private physics client (``physicsClientId`` on every call), so several
+can coexist in one process.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from executor.errors import SettingsError, SimulationError
+
+FINGER_JOINT_NAMES = ("panda_finger_joint1", "panda_finger_joint2")
+# Position the reduced Pinocchio model locks the fingers at (m) and the force holding them (N,
+# the URDF's effort limit).
+_FINGER_POSITION = 0.0
+_FINGER_FORCE = 100.0
+GRAVITY = 9.81  # m/s^2, the value Pinocchio's RNEA uses
+
+
+@dataclass(frozen=True)
+class SceneBox:
+    """A static box in the scene (a table, an obstacle).
+
+    Parameters
+    ----------
+    half_extents : tuple of float
+        Half sizes along x, y, z (m), each > 0.
+    position : tuple of float
+        Centre in the base frame (m).
+    rgba : tuple of float
+        Colour, each in [0, 1].
+    collision : bool
+        Whether the arm can touch it. Off by default: scenario objects mark where a tool held at
+        the TCP works (a plate to scoop from, a table to touch), and contact forces on the hand
+        would be a disturbance the executor was not asked to measure.
+    """
+
+    half_extents: tuple[float, float, float]
+    position: tuple[float, float, float]
+    rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
+    collision: bool = False
+
+    @classmethod
+    def from_dict(cls, spec: Mapping[str, object]) -> SceneBox:
+        """Build a box from ``{"half_extents", "position"[, "rgba"][, "collision"]}``.
+
+        Raises
+        ------
+        SettingsError
+            On a missing or unknown key, a wrong length, a non-finite value, a half extent
+            that is not positive or a colour outside [0, 1].
+        """
+        if not isinstance(spec, Mapping):
+            raise SettingsError(f"a scene object must be a dict, got {spec!r}")
+        unknown = set(spec) - {"half_extents", "position", "rgba", "collision"}
+        missing = {"half_extents", "position"} - set(spec)
+        if unknown or missing:
+            raise SettingsError(f"scene box {dict(spec)}: missing keys {sorted(missing)}, "
+                                f"unknown keys {sorted(unknown)} (use half_extents, position, "
+                                "rgba, collision)")
+        half = _finite_tuple(spec["half_extents"], 3, "half_extents")
+        position = _finite_tuple(spec["position"], 3, "position")
+        rgba = _finite_tuple(spec.get("rgba", cls.rgba), 4, "rgba")
+        if min(half) <= 0:
+            raise SettingsError(f"scene box half_extents must be > 0 m, got {half}")
+        if min(rgba) < 0 or max(rgba) > 1:
+            raise SettingsError(f"scene box rgba must be in [0, 1], got {rgba}")
+        collision = spec.get("collision", False)
+        if not isinstance(collision, bool):
+            raise SettingsError(f"scene box collision must be true or false, got {collision!r}")
+        return cls(half, position, rgba, collision)
+
+
+class PandaSim:
+    """A Panda in PyBullet, stepped at a fixed rate under joint torque control.
+
+    Parameters
+    ----------
+    urdf_path : path-like
+        The Panda URDF (the same file as the Pinocchio model).
+    joint_names : sequence of str
+        Arm joints in the controller's order (``panda_joint1`` .. ``panda_joint7``).
+    rate_hz : float
+        Simulation and control rate (Hz); the time step is ``1 / rate_hz``.
+    gui : bool
+        Open PyBullet's GUI instead of the headless DIRECT mode.
+    scene : sequence of dict or SceneBox
+        Static boxes, see :meth:`SceneBox.from_dict`.
+    measurement_noise_std : float
+        Standard deviation of Gaussian noise added to measured joint positions (rad) and, scaled
+        by ``rate_hz``, velocities; 0 (off) by default.
+    rng : numpy.random.Generator, optional
+        Source of the measurement noise; required if the noise is on.
+
+    Raises
+    ------
+    SettingsError
+        On a bad rate, noise level or scene description.
+    SimulationError
+        If PyBullet cannot connect or load the URDF, or a joint name is missing.
+    """
+
+    def __init__(self, urdf_path: str | Path, joint_names: Sequence[str], rate_hz: float = 1000.0,
+                 gui: bool = False, scene: Sequence[Mapping | SceneBox] = (),
+                 measurement_noise_std: float = 0.0,
+                 rng: np.random.Generator | None = None) -> None:
+        if not (np.isfinite(rate_hz) and rate_hz > 0):
+            raise SettingsError(f"rate_hz must be a positive number, got {rate_hz}")
+        if not (np.isfinite(measurement_noise_std) and measurement_noise_std >= 0):
+            raise SettingsError(f"measurement_noise_std must be >= 0 rad, got "
+                                f"{measurement_noise_std}")
+        if measurement_noise_std > 0 and rng is None:
+            raise SettingsError("measurement noise needs an rng (numpy.random.Generator)")
+        boxes = [b if isinstance(b, SceneBox) else SceneBox.from_dict(b) for b in scene]
+        self.dt = 1.0 / rate_hz
+        self.noise_std = float(measurement_noise_std)
+        self._rng = rng
+        self._cid = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self._cid < 0:
+            raise SimulationError("PyBullet could not connect (is another GUI already open?)")
+        try:
+            self._setup(Path(urdf_path), list(joint_names), gui, boxes)
+        except BaseException:
+            self.close()
+            raise
+
+    def _setup(self, urdf_path: Path, joint_names: list[str], gui: bool,
+               boxes: list[SceneBox]) -> None:
+        cid = self._cid
+        pb.setPhysicsEngineParameter(fixedTimeStep=self.dt, numSubSteps=0,
+                                     deterministicOverlappingPairs=1, physicsClientId=cid)
+        pb.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
+        # Visual meshes are only parsed for the GUI: they cost most of the loading time.
+        flags = pb.URDF_USE_INERTIA_FROM_FILE | (0 if gui else pb.URDF_IGNORE_VISUAL_SHAPES)
+        try:
+            self.body = pb.loadURDF(str(urdf_path), useFixedBase=True, flags=flags,
+                                    physicsClientId=cid)
+        except pb.error as exc:
+            raise SimulationError(f"PyBullet could not load {urdf_path}: {exc}") from exc
+        by_name = {}
+        for j in range(pb.getNumJoints(self.body, physicsClientId=cid)):
+            info = pb.getJointInfo(self.body, j, physicsClientId=cid)
+            by_name[info[1].decode()] = j
+        missing = [n for n in (*joint_names, *FINGER_JOINT_NAMES) if n not in by_name]
+        if missing:
+            raise SimulationError(f"{urdf_path} has no joints {missing}")
+        self.joint_names = joint_names
+        self.joint_indices = [by_name[n] for n in joint_names]
+        self.finger_indices = [by_name[n] for n in FINGER_JOINT_NAMES]
+        self.link_index = {pb.getJointInfo(self.body, j, physicsClientId=cid)[12].decode(): j
+                           for j in by_name.values()}
+        for link in range(-1, pb.getNumJoints(self.body, physicsClientId=cid)):
+            pb.changeDynamics(self.body, link, linearDamping=0.0, angularDamping=0.0,
+                              jointDamping=0.0, physicsClientId=cid)
+        n = len(self.joint_indices)
+        pb.setJointMotorControlArray(self.body, self.joint_indices, pb.VELOCITY_CONTROL,
+                                     forces=[0.0] * n, physicsClientId=cid)
+        pb.setJointMotorControlArray(self.body, self.finger_indices, pb.POSITION_CONTROL,
+                                     targetPositions=[_FINGER_POSITION] * 2,
+                                     forces=[_FINGER_FORCE] * 2, physicsClientId=cid)
+        if not any(box.collision for box in boxes):
+            # Nothing to touch (self-collision is off): skip the robot's collision detection,
+            # a sixth of the step's cost.
+            for link in range(-1, pb.getNumJoints(self.body, physicsClientId=cid)):
+                pb.setCollisionFilterGroupMask(self.body, link, 0, 0, physicsClientId=cid)
+        for box in boxes:
+            collision = (pb.createCollisionShape(pb.GEOM_BOX, halfExtents=box.half_extents,
+                                                 physicsClientId=cid) if box.collision else -1)
+            visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=box.half_extents,
+                                          rgbaColor=box.rgba, physicsClientId=cid)
+            pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision,
+                               baseVisualShapeIndex=visual, basePosition=box.position,
+                               physicsClientId=cid)
+        self.n_steps = 0
+
+    # -- state ----------------------------------------------------------------------------------
+
+    def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
+        """Teleport the arm to ``q`` (rad) with velocity ``dq`` (rad/s, default 0)."""
+        dq = np.zeros(len(self.joint_indices)) if dq is None else dq
+        cid = self._cid
+        for j, qj, vj in zip(self.joint_indices, q, dq, strict=True):
+            pb.resetJointState(self.body, j, float(qj), float(vj), physicsClientId=cid)
+        for j in self.finger_indices:
+            pb.resetJointState(self.body, j, _FINGER_POSITION, 0.0, physicsClientId=cid)
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """Measured joint positions (rad) and velocities (rad/s), each shape ``(7,)``.
+
+        With measurement noise on, the position noise is ``N(0, std)`` and the velocity noise
+        ``N(0, std * rate)``, the order of what differencing noisy encoder readings gives.
+        """
+        states = pb.getJointStates(self.body, self.joint_indices, physicsClientId=self._cid)
+        q = np.array([s[0] for s in states])
+        dq = np.array([s[1] for s in states])
+        if self.noise_std > 0:
+            q += self._rng.normal(0.0, self.noise_std, q.shape)
+            dq += self._rng.normal(0.0, self.noise_std / self.dt, dq.shape)
+        return q, dq
+
+    def link_position(self, link_name: str) -> np.ndarray:
+        """World position of a link frame (m), shape ``(3,)``, from PyBullet's kinematics."""
+        if link_name not in self.link_index:
+            raise SimulationError(f"no link {link_name!r}; links: {sorted(self.link_index)}")
+        state = pb.getLinkState(self.body, self.link_index[link_name],
+                                computeForwardKinematics=True, physicsClientId=self._cid)
+        return np.array(state[4])
+
+    def n_contacts(self) -> int:
+        """Number of contact points involving the robot after the last step."""
+        return len(pb.getContactPoints(bodyA=self.body, physicsClientId=self._cid))
+
+    # -- actuation ------------------------------------------------------------------------------
+
+    def step(self, torques: np.ndarray) -> None:
+        """Apply joint torques (N m), shape ``(7,)``, for one time step and advance.
+
+        Raises
+        ------
+        SimulationError
+            If a torque is not finite (PyBullet would propagate it into the state).
+        """
+        if not np.all(np.isfinite(torques)):
+            raise SimulationError(f"non-finite joint torques {torques} at step {self.n_steps}")
+        pb.setJointMotorControlArray(self.body, self.joint_indices, pb.TORQUE_CONTROL,
+                                     forces=torques.tolist(), physicsClientId=self._cid)
+        pb.stepSimulation(physicsClientId=self._cid)
+        self.n_steps += 1
+
+    def close(self) -> None:
+        """Disconnect the physics client (idempotent)."""
+        if getattr(self, "_cid", -1) >= 0:
+            try:
+                pb.disconnect(physicsClientId=self._cid)
+            except pb.error:
+                pass
+            self._cid = -1
+
+    def __enter__(self) -> PandaSim:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        self.close()
+
+
+def _finite_tuple(value: object, size: int, name: str) -> tuple[float, ...]:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise SettingsError(f"scene box {name} must be {size} numbers, got {value!r}") from exc
+    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+        raise SettingsError(f"scene box {name} must be {size} finite numbers, got {value!r}")
+    return tuple(float(x) for x in arr)

@@ -1,0 +1,213 @@
+"""The MSA table of Sect. 4, for every sampling mode, planned and executed.
+
+``python -m scenarios.msa_table --scenario NAME --samples 1000 [--execute K] [--json]``
+
+For ``--samples`` random situations (a context drawn per sample from the scenario's valid
+range; none for context-free scenarios) one trajectory is sampled in every mode: ``baseline``
+(omega ~ p(omega|s)), ``writhe`` (w ~ p(w|s), then omega ~ p(omega|w, s)), ``writhe-mean``
+(w = mu_{w|s}) and ``tempered`` at a few beta. Same contexts for every mode (common random
+numbers). Reported per mode: the planned MSA (mean over time of ||y''||^2, m^2/s^4) mean and std,
+and the sample diversity (mean pairwise RMS distance, m) beside it, so a smoothness gain can be
+weighed against lost variety. With ``--execute K``, K plans per mode are executed on the
+simulated Panda and their executed MSA and tracking error are reported too.
+
+The paper's figures: MSA without writhe 20.22 +- 8.03, with writhe 9.78 +- 3.81 (1000 samples,
+ratio 2.07; their units and time scale are unknown, so only the ratio compares). DESIGN.md: the
+``writhe`` mode is the baseline distribution in disguise (its ratio is 1 up to sampling error);
+a drop can only come from ``writhe-mean`` or ``tempered``.
+
+Outputs in ``--out`` (default ``runs/msa_table/NAME``): ``msa_table.json``, ``msa_table.md``,
+``msa_hist.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from executor.loop import ExecutorSettings
+from model import WritheProMP, diversity, mean_squared_acceleration
+from scenarios.batch import run_batch
+from scenarios.experiment_io import markdown_table, pyplot, save_figure, write_json
+from scenarios.registry import get_scenario, scenario_names
+from scenarios.run import fit_scenario_model, plan_from_samples
+
+PAPER = {"baseline": (20.22, 8.03), "writhe": (9.78, 3.81), "ratio": 20.22 / 9.78}
+DEFAULT_BETAS = (0.25, 0.5)
+logger = logging.getLogger(__name__)
+
+
+def mode_list(betas: Sequence[float]) -> list[tuple[str, str, float]]:
+    """(label, mode, beta) of every mode the table reports."""
+    modes = [("baseline", "baseline", 1.0), ("writhe", "writhe", 1.0),
+             ("writhe-mean", "writhe-mean", 0.0)]
+    return modes + [(f"tempered({b:g})", "tempered", float(b)) for b in betas]
+
+
+def sample_contexts(scenario, n: int, rng: np.random.Generator) -> np.ndarray | None:
+    """``n`` random valid contexts ``(n, d_s)``, or None for a context-free scenario."""
+    if scenario.context_bounds() is None:
+        return None
+    return np.stack([scenario.sample_context(rng) for _ in range(n)])
+
+
+def planned_table(model: WritheProMP, contexts: np.ndarray | None, n: int,
+                  betas: Sequence[float], seed: int) -> dict[str, dict]:
+    """Planned MSA and diversity per mode, every mode on the same contexts.
+
+    Returns ``{label: {"mode", "beta", "msa" (n,), "positions" (n, n_steps, d), "times"}}``.
+    """
+    out = {}
+    for k, (label, mode, beta) in enumerate(mode_list(betas)):
+        rng = np.random.default_rng([seed, k])
+        res = model.sample(n, contexts, mode=mode, beta=beta, rng=rng)
+        out[label] = {"mode": mode, "beta": beta, "times": res.times,
+                      "positions": res.positions,
+                      "msa": np.asarray(mean_squared_acceleration(res.accelerations))}
+    return out
+
+
+def executed_table(planned: dict[str, dict], k: int, jobs: int, backend: str,
+                   settings: ExecutorSettings) -> dict[str, list[dict]]:
+    """Execute the first ``k`` plans of every mode; their summaries by mode label."""
+    labels = list(planned)
+    plans = [plan_from_samples(planned[lab]["times"], _as_3d(planned[lab]["positions"][i]))
+             for lab in labels for i in range(k)]
+    summaries = run_batch(plans, settings, jobs=jobs, backend=backend, progress=True)
+    return {lab: summaries[j * k:(j + 1) * k] for j, lab in enumerate(labels)}
+
+
+def _as_3d(positions: np.ndarray) -> np.ndarray:
+    if positions.shape[-1] == 3:
+        return positions
+    raise ValueError("the executor needs 3-D TCP positions")
+
+
+def summarize(planned: dict[str, dict], executed: dict[str, list[dict]] | None) -> list[dict]:
+    """One row per mode: planned MSA mean/std, ratio to baseline, diversity, executed figures."""
+    base = float(np.mean(planned["baseline"]["msa"]))
+    rows = []
+    for label, p in planned.items():
+        msa = p["msa"]
+        row = {"mode": label, "beta": p["beta"], "n": int(msa.size),
+               "planned_msa_mean": float(msa.mean()), "planned_msa_std": float(msa.std()),
+               "baseline_over_mode": base / float(msa.mean()),
+               "diversity_m": float(diversity(p["positions"]))}
+        if executed is not None:
+            runs = executed[label]
+            ok = [s for s in runs if s["status"] == "ok"]
+            exe = np.array([s["executed_msa"] for s in ok], dtype=float)
+            pla = np.array([s["planned_msa"] for s in ok], dtype=float)
+            row |= {"executed_n": len(runs), "executed_ok": len(ok),
+                    "executed_msa_mean": float(exe.mean()) if ok else float("nan"),
+                    "executed_msa_std": float(exe.std()) if ok else float("nan"),
+                    "executed_over_planned": float(np.mean(exe / pla)) if ok else float("nan"),
+                    "tracking_rms_mm_mean": float(np.mean([s["tracking_rms_mm"] for s in ok]))
+                    if ok else float("nan"),
+                    "time_scaling_max": float(max(s["time_scaling"] for s in ok))
+                    if ok else float("nan"),
+                    "faults": sorted({s["status"] for s in runs} - {"ok"})}
+        rows.append(row)
+    return rows
+
+
+def to_markdown(name: str, rows: list[dict], executed: bool) -> str:
+    """The table as Markdown, the paper's figures beside it."""
+    header = ["mode", "planned MSA (m²/s⁴)", "baseline / mode", "diversity (m)"]
+    if executed:
+        header += ["executed MSA (m²/s⁴)", "tracking RMS (mm)", "ok runs"]
+    body = []
+    for r in rows:
+        line = [r["mode"], f"{r['planned_msa_mean']:.4g} ± {r['planned_msa_std']:.3g}",
+                r["baseline_over_mode"], r["diversity_m"]]
+        if executed:
+            line += [f"{r['executed_msa_mean']:.4g} ± {r['executed_msa_std']:.3g}",
+                     r["tracking_rms_mm_mean"], f"{r['executed_ok']}/{r['executed_n']}"]
+        body.append(line)
+    paper = (f"Paper (Sect. 4): without writhe {PAPER['baseline'][0]} ± {PAPER['baseline'][1]}, "
+             f"with writhe {PAPER['writhe'][0]} ± {PAPER['writhe'][1]} "
+             f"(ratio {PAPER['ratio']:.2f}; only the ratio compares).")
+    return f"### {name}\n\n{markdown_table(header, body)}\n\n{paper}\n"
+
+
+def plot_histograms(planned: dict[str, dict], path: Path, title: str) -> Path:
+    """Histogram of the planned MSA per mode (log-spaced bins)."""
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    allv = np.concatenate([p["msa"] for p in planned.values()])
+    lo, hi = np.percentile(allv, [0.5, 99.5])
+    bins = np.geomspace(max(lo, 1e-12), max(hi, lo * 1.01, 1e-11), 40)
+    for label, p in planned.items():
+        ax.hist(p["msa"], bins=bins, histtype="step", lw=1.5, label=label)
+    ax.set(xscale="log", xlabel="planned MSA (m²/s⁴)", ylabel="samples", title=title)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    return save_figure(fig, path)
+
+
+def msa_table(name: str, samples: int = 1000, execute_k: int = 0, seed: int = 0,
+              betas: Sequence[float] = DEFAULT_BETAS, out: Path | None = None,
+              jobs: int = 1, backend: str = "joblib") -> dict:
+    """Build the MSA table of one scenario; write its files if ``out`` is given."""
+    scenario = get_scenario(name)
+    rng = np.random.default_rng(seed)
+    model, demos = fit_scenario_model(scenario, rng)
+    contexts = sample_contexts(scenario, samples, rng)
+    planned = planned_table(model, contexts, samples, betas, seed)
+    executed = None
+    if execute_k > 0:
+        executed = executed_table(planned, execute_k, jobs, backend,
+                                  ExecutorSettings(seed=seed, plots=False))
+    rows = summarize(planned, executed)
+    result = {"scenario": name, "samples": samples, "executed_per_mode": execute_k,
+              "seed": seed, "demos": demos.source, "n_demos": demos.n_demos,
+              "n_segments": int(len(model.segments_)), "writhe_dim": int(model.writhe_.shape[1]),
+              "paper": PAPER, "rows": rows}
+    if out is not None:
+        write_json(out / "msa_table.json", result)
+        (out / "msa_table.md").write_text(to_markdown(name, rows, execute_k > 0))
+        plot_histograms(planned, out / "msa_hist.png", f"{name}: planned MSA per mode")
+    return result
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m scenarios.msa_table", description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    parser.add_argument("--scenario", default="feeding", choices=[*scenario_names(), "all"],
+                        help="scenario, or all of them")
+    parser.add_argument("--samples", type=int, default=1000, help="samples per mode")
+    parser.add_argument("--execute", type=int, default=0, metavar="K",
+                        help="execute K plans per mode on the simulated Panda")
+    parser.add_argument("--betas", type=float, nargs="*", default=list(DEFAULT_BETAS),
+                        help="writhe covariance scales of the tempered rows")
+    parser.add_argument("--seed", type=int, default=0, help="seed of every random draw")
+    parser.add_argument("--jobs", type=int, default=1, help="parallel executions")
+    parser.add_argument("--backend", default="joblib", choices=("joblib", "ray", "serial"))
+    parser.add_argument("--out", type=Path, default=Path("runs/msa_table"),
+                        help="output root; one folder per scenario")
+    parser.add_argument("--json", action="store_true", help="print the JSON instead of Markdown")
+    args = parser.parse_args(argv)
+    names = scenario_names() if args.scenario == "all" else [args.scenario]
+    results = []
+    for name in names:
+        res = msa_table(name, args.samples, args.execute, args.seed, args.betas,
+                        args.out / name, args.jobs, args.backend)
+        results.append(res)
+        if not args.json:
+            print(to_markdown(name, res["rows"], args.execute > 0))
+    if args.json:
+        import json
+
+        from scenarios.experiment_io import json_ready
+
+        print(json.dumps(json_ready(results if len(results) > 1 else results[0]), indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,54 @@
+"""Small versions of the experiments: the MSA table and REPS learning (Sect. 4)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from scenarios.msa_table import PAPER, mode_list, msa_table
+from scenarios.registry import scenario_names
+from scenarios.reps_learning import reps_experiment
+
+
+@pytest.mark.parametrize("name", scenario_names())
+def test_msa_table_holds_every_mode(name, tmp_path):
+    res = msa_table(name, samples=60, seed=1, betas=(0.5,), out=tmp_path)
+    labels = [r["mode"] for r in res["rows"]]
+    assert labels == [label for label, _, _ in mode_list((0.5,))]
+    saved = json.loads((tmp_path / "msa_table.json").read_text())
+    assert [r["mode"] for r in saved["rows"]] == labels
+    assert saved["paper"]["ratio"] == pytest.approx(PAPER["ratio"])
+    assert (tmp_path / "msa_hist.png").stat().st_size > 0
+    assert "baseline" in (tmp_path / "msa_table.md").read_text()
+    for row in res["rows"]:
+        assert np.isfinite(row["planned_msa_mean"]) and row["planned_msa_mean"] > 0
+        assert row["diversity_m"] > 0
+    rows = {r["mode"]: r for r in res["rows"]}
+    # writhe-mean removes the writhe's spread: never more diverse than the baseline.
+    assert rows["writhe-mean"]["diversity_m"] < rows["baseline"]["diversity_m"]
+
+
+def test_msa_table_is_reproducible():
+    a = msa_table("table-touch", samples=40, seed=3, betas=())
+    b = msa_table("table-touch", samples=40, seed=3, betas=())
+    assert a["rows"] == b["rows"]
+
+
+def test_writhe_mode_is_the_baseline_in_disguise():
+    """DESIGN.md: sampling w then omega gives the law of omega ~ p(omega|s)."""
+    res = msa_table("feeding", samples=1500, seed=2, betas=())
+    rows = {r["mode"]: r for r in res["rows"]}
+    se = rows["baseline"]["planned_msa_std"] / np.sqrt(1500)
+    assert abs(rows["writhe"]["planned_msa_mean"] - rows["baseline"]["planned_msa_mean"]) < 6 * se
+
+
+def test_reps_improves_the_planned_reward(tmp_path):
+    res = reps_experiment("feeding", modes=("baseline", "writhe-mean"), updates=6, samples=20,
+                          repetitions=2, seed=0, out=tmp_path, progress=False)
+    for row in res["rows"]:
+        assert row["last_mean"] > row["first_mean"], row
+    saved = json.loads((tmp_path / "reps.json").read_text())
+    assert set(saved["curves"]) == {"baseline", "writhe-mean"}
+    assert len(saved["curves"]["baseline"]["mean"]) == 7
+    assert (tmp_path / "reps_curves.png").stat().st_size > 0
+
