@@ -1,7 +1,9 @@
 """Figures of a fitted writhe ProMP, and a small synthetic demonstration set to try it on.
 
-``plot_model(model, demos, out_dir)`` writes four PNGs (Agg backend):
+``plot_model(model, demos, out_dir)`` writes five PNGs (Agg backend):
 
+- ``demos.png``: the demos with the ProMP mean and, with contexts, the decontextualized demos
+  nu_k of Eqs. (13)-(16) around Y* (Sect. 3.1);
 - ``radius_filtration.png``: R(t) of Y* with the filtration levels, the mean + std threshold,
   the candidates (size ~ persistence) and the chosen cuts (Sect. 3.2, Figs. 4-5);
 - ``segments.png``: the demos, Y* and the writhe segments in 3-D (Fig. 9);
@@ -10,8 +12,9 @@
 - ``samples.png``: samples of every mode against the data, with their MSA and diversity
   (Figs. 14-15, Sect. 4).
 
-CLI: ``python -m scenarios.plot_model --out runs/plot_model`` fits the model on
-:func:`two_curl_demos` (with contexts) and prints the written paths as JSON.
+CLI: ``python -m scenarios.plot_model [--scenario NAME] --out DIR`` fits the model on a
+scenario's demonstrations (default: :func:`two_curl_demos`, with contexts) and prints the written
+paths as JSON.
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from model.gaussian import decontextualize  # noqa: E402
 from model.metrics import diversity, mean_squared_acceleration  # noqa: E402
 from model.writhe_promp import WritheProMP  # noqa: E402
 
@@ -83,6 +87,31 @@ def two_curl_demos(
 
 def _xyz(p: np.ndarray) -> np.ndarray:
     return p if p.shape[-1] == 3 else np.concatenate([p, np.zeros(p.shape[:-1] + (1,))], -1)
+
+
+def _demos_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> None:
+    panels = 1 if model.contexts_ is None else 2
+    fig = plt.figure(figsize=(6 * panels, 5))
+    ax = fig.add_subplot(1, panels, 1, projection="3d")
+    for d in demos:
+        ax.plot(*d.T, color="gold", lw=0.7)
+    mean = _xyz(model.promp_.mean_trajectory()[0])
+    ax.plot(*mean.T, "k-", lw=2, label="ProMP mean")
+    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Demonstrations")
+    ax.legend()
+    if model.contexts_ is not None:
+        nu = decontextualize(model.promp_.weights_, model.contexts_)
+        ax = fig.add_subplot(1, 2, 2, projection="3d")
+        for p in _xyz(model.trajectory(nu)[0]):
+            ax.plot(*p.T, color="tab:purple", lw=0.7)
+        ystar = _xyz(model.trajectory(model.mean_weights_)[0])
+        ax.plot(*ystar.T, "k--", lw=2, label="Y*")
+        ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)",
+               title="Decontextualized demos (Eqs. 13-16)")
+        ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
 
 
 def _radius_plot(model: WritheProMP, path: Path) -> None:
@@ -190,7 +219,8 @@ def plot_model(model: WritheProMP, demos, out_dir, context=None, seed: int = 0) 
     demos = [_xyz(np.asarray(d, dtype=float)) for d in getattr(demos, "positions", demos)]
     if context is None and model.contexts_ is not None:
         context = model.contexts_[0]
-    figs = {}
+    figs = {"demos": out / "demos.png"}
+    _demos_plot(model, demos, figs["demos"])
     if model.discovery_ is not None:
         figs["radius_filtration"] = out / "radius_filtration.png"
         _radius_plot(model, figs["radius_filtration"])
@@ -208,13 +238,22 @@ def plot_model(model: WritheProMP, demos, out_dir, context=None, seed: int = 0) 
 def main(argv: list[str] | None = None) -> dict:
     """CLI: fit on :func:`two_curl_demos` and plot; prints and returns the result as JSON."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", default=None,
+                        help="a registered scenario (default: the two-curl synthetic set)")
     parser.add_argument("--out", default="runs/plot_model", help="output folder")
-    parser.add_argument("--n-demos", type=int, default=40)
+    parser.add_argument("--n-demos", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    demos, contexts = two_curl_demos(args.n_demos, rng=np.random.default_rng(args.seed))
-    model = WritheProMP().fit(demos, contexts, rng=np.random.default_rng(args.seed))
-    result = plot_model(model, demos, args.out)
+    rng = np.random.default_rng(args.seed)
+    if args.scenario is None:
+        demos, contexts = two_curl_demos(args.n_demos or 40, rng=rng)
+        model = WritheProMP().fit(demos, contexts, rng=rng)
+    else:
+        from scenarios.registry import get_scenario
+        from scenarios.run import fit_scenario_model
+
+        model, demos = fit_scenario_model(get_scenario(args.scenario), rng, args.n_demos)
+    result = plot_model(model, demos, args.out, seed=args.seed)
     print(json.dumps(result, indent=2))
     return result
 

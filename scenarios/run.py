@@ -123,9 +123,9 @@ def run_scenario(
     if mode not in PLAN_MODES:
         raise ScenarioInputError(f"unknown mode {mode!r}; choose one of {PLAN_MODES}")
     scenario = get_scenario(name)
+    ctx = check_context(scenario, context)
     rng = np.random.default_rng(seed)
     model, demos = fit_scenario_model(scenario, rng)
-    ctx = check_context(scenario, context)
     if ctx is None and scenario.context_bounds() is not None:
         ctx = np.asarray(scenario.sample_context(rng), dtype=float)
     samples = model.sample(1, ctx, mode=mode, beta=beta, rng=rng)
