@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize
-from scipy.special import logsumexp
 
 from model.errors import InsufficientDataError, InvalidInputError
 
@@ -62,8 +61,12 @@ def reps_dual(eta: float, rewards: np.ndarray, epsilon: float) -> tuple[float, f
     value, gradient : float
     """
     a = (rewards - rewards.max()) / eta
-    log_z = logsumexp(a) - np.log(a.size)
-    d = np.exp(a - logsumexp(a))
+    # a <= 0 with max(a) = 0: the sum is in [1, n], so no shift is needed against overflow or
+    # underflow (and scipy's logsumexp costs ~0.3 ms per call here, the whole update's budget).
+    e = np.exp(a)
+    total = e.sum()
+    log_z = np.log(total / a.size)
+    d = e / total
     value = eta * epsilon + eta * log_z
     gradient = epsilon + log_z - float(d @ a)
     return float(value), float(gradient)
@@ -112,9 +115,8 @@ def reps_weights(rewards: np.ndarray, epsilon: float) -> tuple[float, np.ndarray
         options={"ftol": 1e-14, "gtol": 1e-12, "maxiter": 500},
     )
     eta = float(np.exp(result.x[0]))
-    a = (rewards - rewards.max()) / eta
-    weights = np.exp(a - logsumexp(a))
-    return eta, weights
+    weights = np.exp((rewards - rewards.max()) / eta)
+    return eta, weights / weights.sum()
 
 
 def reps_update(
