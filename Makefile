@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= runs
 
-.PHONY: install run test bench lint clean
+.PHONY: install run test bench lint figures clean
 
 install: $(STAMP)
 
@@ -23,6 +23,12 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	@for f in bench/*_bench.py; do echo "== $$f"; MPLBACKEND=Agg $(BIN)/python $$f || exit 1; done
+
+# The README's experiment tables and docs/ figures.
+figures: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m scenarios.msa_table --scenario all --samples 1000 --out $(OUT)/msa_table
+	MPLBACKEND=Agg $(BIN)/python -m scenarios.reps_learning --scenario feeding --out $(OUT)/reps/feeding
+	cp $(OUT)/reps/feeding/reps_curves.png docs/reps_curves_feeding.png
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
