@@ -1,0 +1,436 @@
+"""Batch rollouts: execute many Cartesian plans in parallel (joblib) or on a Ray cluster.
+
+:func:`run_batch` runs every plan through :func:`executor.loop.execute` and returns one summary
+dict per plan, in input order, whatever the backend and the number of jobs:
+
+``"serial"``
+    In this process, one plan after the other.
+``"joblib"``
+    joblib's process pool (loky); ``jobs=1`` runs in this process.
+``"ray"``
+    Ray tasks, at most ``jobs`` in flight. An already initialized Ray (``ray.init(address=...)``
+    to join a cluster) is used as is; otherwise a local instance with ``jobs`` CPUs is started
+    for the batch and shut down after it.
+
+Each execution is a pure function of its plan and settings (the simulator, the QP and ruckig are
+deterministic), so the summaries do not depend on the backend or the number of jobs, except for
+the wall-clock measurements listed in :data:`TIMING_KEYS`. A plan that faults yields the
+executor's fault summary; one whose execution raises yields a ``"crashed"`` summary with the
+exception's message: neither stops the batch.
+
+``python -m scenarios.batch PLAN_FILES... --jobs 2 --backend joblib --out DIR`` writes one run
+folder per plan and ``DIR/batch.parquet`` and ``DIR/batch.csv``, one row per plan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import functools
+import importlib
+import json
+import logging
+import os
+import sys
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from controllers.panda import PandaModel
+from executor.errors import ExecutorError, PlanError
+from executor.loop import ExecutorSettings, execute
+from executor.plan import Plan, load_plan
+from executor.sim import SceneBox
+from scenarios.errors import ScenarioInputError
+
+BACKENDS = ("joblib", "ray", "serial")
+# Summary entries measured on the wall clock or the process clock: they vary from run to run.
+TIMING_KEYS = ("tick_us_median", "tick_us_p99", "qp_solve_us_median", "wall_time_s",
+               "real_time_factor", "cpu_time_s", "real_time_factor_cpu")
+CRASHED = "crashed"
+EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
+
+# One work item: (index in the batch, plan, settings, run folder or None).
+_Item = tuple[int, Plan, ExecutorSettings, str | None]
+
+
+def run_batch(plans: Sequence[Plan | str | Path],
+              settings: ExecutorSettings | Sequence[ExecutorSettings] | None = None,
+              jobs: int = 1, backend: str = "joblib", out_dir: str | Path | None = None,
+              progress: bool = True, *, spawn_seeds: bool = True) -> list[dict]:
+    """Execute plans in parallel and return their summaries in input order.
+
+    Parameters
+    ----------
+    plans : sequence of Plan or path-like
+        Plans, or plan files (``.csv``/``.npz``, see :func:`executor.plan.load_plan`), all
+        loaded before anything runs.
+    settings : ExecutorSettings or sequence of ExecutorSettings, optional
+        One configuration for every plan, or one per plan; default ``ExecutorSettings()``.
+    jobs : int
+        Executions in parallel (``-1``: one per CPU of this machine).
+    backend : {"joblib", "ray", "serial"}
+        Where the executions run (see the module docstring).
+    out_dir : path-like, optional
+        If given, plan ``i`` writes its run folder to ``out_dir / f"run_{i:04d}"``.
+    progress : bool
+        Show a progress bar (tqdm, on stderr).
+    spawn_seeds : bool
+        Give plan ``i`` the seed ``SeedSequence(seed, spawn_key=(i,))`` derived from its
+        settings' seed, so rollouts with measurement noise are independent yet reproducible;
+        False keeps every plan on its settings' own seed (common random numbers).
+
+    Returns
+    -------
+    list of dict
+        The executor's summary of each plan (``status``, ``tracking_rms_mm``, ``executed_msa``,
+        ...), plus ``batch_index`` and ``run_dir`` (None without ``out_dir``).
+
+    Raises
+    ------
+    ScenarioInputError
+        On an unknown backend, a bad ``jobs``, settings that are not ExecutorSettings or whose
+        number does not match the plans, or Ray missing for ``backend="ray"``.
+    executor.errors.PlanError
+        If a plan file is missing or malformed, or an item is not a plan.
+    """
+    if backend not in BACKENDS:
+        raise ScenarioInputError(f"unknown backend {backend!r}; choose one of "
+                                 f"{', '.join(BACKENDS)}")
+    jobs = check_jobs(jobs)
+    if isinstance(plans, Plan | str | os.PathLike):
+        raise ScenarioInputError("plans must be a sequence of plans or plan files; wrap a "
+                                 "single one in a list")
+    plans = [p if isinstance(p, Plan) else _load(p) for p in plans]
+    settings_list = _settings_per_plan(settings, len(plans))
+    if spawn_seeds:
+        settings_list = [dataclasses.replace(s, seed=spawned_seed(s.seed, i))
+                         for i, s in enumerate(settings_list)]
+    root = None if out_dir is None else Path(out_dir)
+    items = [(i, plan, s, None if root is None else str(root / f"run_{i:04d}"))
+             for i, (plan, s) in enumerate(zip(plans, settings_list, strict=True))]
+    if not items:
+        return []
+    if backend == "joblib" and jobs != 1:
+        results = _run_joblib(items, jobs)
+    elif backend == "ray":
+        results = _run_ray(items, jobs)
+    else:
+        results = map(_run_item, items)
+    summaries: list[dict | None] = [None] * len(items)
+    with tqdm(total=len(items), desc="batch", unit="run", disable=not progress) as bar:
+        for index, summary in results:
+            summaries[index] = summary
+            bar.update(1)
+    return summaries
+
+
+def spawned_seed(seed: int, index: int) -> int:
+    """The seed of plan ``index`` of a batch: ``SeedSequence(seed, spawn_key=(index,))``.
+
+    The child of a :class:`numpy.random.SeedSequence` depends on its index only, not on the
+    size of the batch or the order the plans run in.
+
+    Returns
+    -------
+    int
+        In ``[0, 2**32)``.
+    """
+    child = np.random.SeedSequence(int(seed), spawn_key=(int(index),))
+    return int(child.generate_state(1, dtype=np.uint32)[0])
+
+
+def without_timing(summary: dict) -> dict:
+    """The summary without the entries of :data:`TIMING_KEYS` (what must be reproducible)."""
+    return {k: v for k, v in summary.items() if k not in TIMING_KEYS}
+
+
+def summaries_frame(summaries: Sequence[dict]) -> pd.DataFrame:
+    """One row per summary, nested entries flattened to ``"fault.kind"``, ``"plan.source"``...
+
+    Parameters
+    ----------
+    summaries : sequence of dict
+        As returned by :func:`run_batch`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        ``batch_index`` first, then ``status`` and the other entries in the summaries' order.
+    """
+    frame = pd.json_normalize(list(summaries), sep=".")
+    first = [c for c in ("batch_index", "status") if c in frame.columns]
+    return frame[first + [c for c in frame.columns if c not in first]]
+
+
+def write_batch_table(summaries: Sequence[dict], out_dir: str | Path) -> tuple[Path, Path]:
+    """Write ``batch.parquet`` and ``batch.csv`` (see :func:`summaries_frame`) into ``out_dir``.
+
+    Returns
+    -------
+    tuple of pathlib.Path
+        The parquet and CSV files.
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    frame = summaries_frame(summaries)
+    # Columns of mixed content (None where a run never started) are stored as text, not as a
+    # type pyarrow would have to guess.
+    mixed = [c for c in frame.columns if frame[c].dtype == object
+             and frame[c].map(lambda v: isinstance(v, list | dict)).any()]
+    frame[mixed] = frame[mixed].map(json.dumps)
+    parquet, csv = out / "batch.parquet", out / "batch.csv"
+    frame.to_parquet(parquet, index=False)
+    frame.to_csv(csv, index=False)
+    return parquet, csv
+
+
+# -- execution --------------------------------------------------------------------------------
+
+
+@functools.cache
+def _robot() -> PandaModel:
+    """One Pinocchio model per worker process (loading one takes tens of ms)."""
+    return PandaModel()
+
+
+def _run_item(item: _Item) -> tuple[int, dict]:
+    """Execute one plan; an exception becomes a ``"crashed"`` summary, never escapes."""
+    index, plan, settings, run_dir = item
+    try:
+        summary = dict(execute(plan, settings, run_dir, robot=_robot()).summary)
+    except Exception as exc:  # one broken execution must not take the batch down with it
+        logging.getLogger(__name__).warning("%s: execution raised %s: %s", plan.source,
+                                            type(exc).__name__, exc)
+        summary = {"status": CRASHED, "complete": False,
+                   "message": f"{type(exc).__name__}: {exc}",
+                   "plan": {"source": plan.source, "n_points": plan.n_points,
+                            "duration_s": plan.duration,
+                            "oriented": plan.orientation is not None},
+                   "seed": settings.seed}
+    summary["batch_index"] = index
+    summary["run_dir"] = run_dir
+    return index, summary
+
+
+def _worker_function() -> Any:
+    """:func:`_run_item` of the importable module, also when this file runs as ``__main__``
+    (worker processes can import ``scenarios.batch``, not the launcher's ``__main__``)."""
+    return importlib.import_module("scenarios.batch")._run_item
+
+
+def _run_joblib(items: list[_Item], jobs: int) -> Iterator[tuple[int, dict]]:
+    from joblib import Parallel, delayed
+
+    # Unordered: the progress bar advances as runs finish; the index puts them back in order.
+    parallel = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
+    run = _worker_function()
+    return parallel(delayed(run)(item) for item in items)
+
+
+def _run_ray(items: list[_Item], jobs: int) -> Iterator[tuple[int, dict]]:
+    ray = _import_ray()
+    started = not ray.is_initialized()
+    if started:
+        ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+    try:
+        remote = ray.remote(num_cpus=1)(_worker_function())
+        pending: dict[Any, _Item] = {}
+        queue = list(items)
+        while queue or pending:
+            while queue and len(pending) < jobs:
+                item = queue.pop(0)
+                pending[remote.remote(item)] = item
+            done, _ = ray.wait(list(pending), num_returns=1)
+            item = pending.pop(done[0])
+            try:
+                yield ray.get(done[0])
+            except ray.exceptions.RayError as exc:
+                # The worker died (not an exception of the run, which _run_item catches).
+                yield _crashed_by_ray(item, exc)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def _import_ray() -> Any:
+    try:
+        import ray
+    except ImportError as exc:
+        raise ScenarioInputError("backend='ray' needs Ray: pip install 'ray>=2.9' (or the "
+                                 "project's [cluster] extra)") from exc
+    return ray
+
+
+def _crashed_by_ray(item: _Item, exc: Exception) -> tuple[int, dict]:
+    index, plan, settings, run_dir = item
+    return index, {"status": CRASHED, "complete": False,
+                   "message": f"{type(exc).__name__}: {exc}",
+                   "plan": {"source": plan.source, "n_points": plan.n_points,
+                            "duration_s": plan.duration,
+                            "oriented": plan.orientation is not None},
+                   "seed": settings.seed, "batch_index": index, "run_dir": run_dir}
+
+
+# -- input checks -----------------------------------------------------------------------------
+
+
+def check_jobs(jobs: object) -> int:
+    """``jobs`` as a number of parallel executions (``-1``: one per CPU).
+
+    Raises
+    ------
+    ScenarioInputError
+        Unless ``jobs`` is a positive integer or -1.
+    """
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or (
+            jobs < 1 and jobs != -1):
+        raise ScenarioInputError(f"jobs must be a positive integer or -1 (all CPUs), got "
+                                 f"{jobs!r}")
+    return int(os.cpu_count() or 1) if jobs == -1 else int(jobs)
+
+
+def _load(path: object) -> Plan:
+    if not isinstance(path, str | os.PathLike):
+        raise PlanError(f"a batch item must be an executor.plan.Plan or a plan file path, got "
+                        f"{type(path).__name__}")
+    return load_plan(path)
+
+
+def _settings_per_plan(settings: object, n: int) -> list[ExecutorSettings]:
+    if settings is None:
+        return [ExecutorSettings()] * n
+    if isinstance(settings, ExecutorSettings):
+        return [settings] * n
+    if not isinstance(settings, Sequence) or not all(
+            isinstance(s, ExecutorSettings) for s in settings):
+        raise ScenarioInputError("settings must be an ExecutorSettings or a sequence of them, "
+                                 f"got {type(settings).__name__}")
+    if len(settings) != n:
+        raise ScenarioInputError(f"got {len(settings)} settings for {n} plans; pass one "
+                                 "ExecutorSettings for all or exactly one per plan")
+    return list(settings)
+
+
+# -- command line -----------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The ``python -m scenarios.batch`` parser."""
+    defaults = ExecutorSettings()
+    p = argparse.ArgumentParser(
+        prog="python -m scenarios.batch",
+        description="Execute many plan files on the simulated Panda in parallel; write one run "
+                    "folder per plan and DIR/batch.parquet and DIR/batch.csv of the summaries.",
+        epilog="Exit status: 0 all ok, 1 some plan stopped on a fault, 2 bad input.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("plans", nargs="+", type=Path, metavar="PLAN_FILE",
+                   help="plan files (.csv with t,x,y,z[,qx,qy,qz,qw] or .npz)")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--jobs", type=int, default=1, help="executions in parallel (-1: all CPUs)")
+    p.add_argument("--backend", choices=BACKENDS, default="joblib")
+    p.add_argument("--ray-address", default=None, metavar="ADDRESS",
+                   help="join this Ray cluster (e.g. 'auto' or 'ray://head:10001') instead of "
+                        "starting a local instance")
+    p.add_argument("--seed", type=int, default=defaults.seed,
+                   help="base seed; plan i gets a seed spawned from it")
+    p.add_argument("--solver", default=defaults.solver, help="QP solver (daqp, osqp, proxqp)")
+    p.add_argument("--rate", type=float, default=defaults.rate_hz, help="control rate (Hz)")
+    p.add_argument("--noise", type=float, default=defaults.measurement_noise_std,
+                   help="joint position measurement noise std (rad)")
+    p.add_argument("--scene", type=Path, default=None, metavar="JSON",
+                   help="JSON list of boxes {half_extents, position, rgba} (m); a scenario's "
+                        "scene() boxes are accepted too")
+    p.add_argument("--plots", action="store_true", help="write PNG plots into each run folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the batch CLI; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        scene = () if args.scene is None else _read_scene(args.scene)
+        settings = ExecutorSettings(seed=args.seed, solver=args.solver, rate_hz=args.rate,
+                                    measurement_noise_std=args.noise, scene=scene,
+                                    plots=args.plots)
+        with _ray_cluster(args.ray_address if args.backend == "ray" else None):
+            summaries = run_batch(args.plans, settings, jobs=args.jobs, backend=args.backend,
+                                  out_dir=args.out, progress=not args.no_progress)
+    except (ExecutorError, ScenarioInputError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    parquet, csv = write_batch_table(summaries, args.out)
+    frame = summaries_frame(summaries)
+    shown = [c for c in ("batch_index", "status", "tracking_rms_mm", "executed_msa",
+                         "time_scaling", "plan.source") if c in frame.columns]
+    print(frame[shown].to_string(index=False))
+    print(f"summaries: {parquet} and {csv}")
+    return EXIT_OK if all(s["status"] == "ok" for s in summaries) else EXIT_FAULT
+
+
+@contextlib.contextmanager
+def _ray_cluster(address: str | None) -> Iterator[None]:
+    """Connected to the Ray cluster at ``address`` for the duration (nothing if None)."""
+    if address is None:
+        yield
+        return
+    ray = _import_ray()
+    ray.init(address=address, include_dashboard=False, log_to_driver=False)
+    try:
+        yield
+    finally:
+        ray.shutdown()
+
+
+def scene_boxes(scene: Sequence[Mapping | SceneBox]) -> tuple[SceneBox, ...]:
+    """Scene objects as the executor's boxes, checked now rather than inside a run.
+
+    Accepts :class:`~executor.sim.SceneBox` instances, the executor's dicts
+    ``{"half_extents", "position", "rgba"}`` and the scenarios' (:meth:`Scenario.scene`), whose
+    extra ``"name"`` and ``"shape": "box"`` entries are dropped.
+
+    Raises
+    ------
+    ScenarioInputError
+        On an object that is not a box or a malformed one.
+    """
+    boxes = []
+    for spec in scene:
+        if isinstance(spec, SceneBox):
+            boxes.append(spec)
+            continue
+        if not isinstance(spec, Mapping):
+            raise ScenarioInputError(f"a scene object must be a dict or SceneBox, got {spec!r}")
+        if spec.get("shape", "box") != "box":
+            raise ScenarioInputError(f"scene object {spec.get('name', '')!r}: only boxes are "
+                                     f"supported, got shape {spec['shape']!r}")
+        try:
+            boxes.append(SceneBox.from_dict({k: v for k, v in spec.items()
+                                             if k not in ("name", "shape")}))
+        except ExecutorError as exc:
+            raise ScenarioInputError(f"bad scene object {spec.get('name', '')!r}: {exc}"
+                                     ) from exc
+    return tuple(boxes)
+
+
+def _read_scene(path: Path) -> tuple[SceneBox, ...]:
+    try:
+        scene = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ScenarioInputError(f"{path}: not a readable JSON list of boxes ({exc})") from exc
+    if not isinstance(scene, list):
+        raise ScenarioInputError(f"{path}: expected a JSON list of boxes, got "
+                                 f"{type(scene).__name__}")
+    return scene_boxes(scene)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,248 @@
+"""Batch rollouts: order, fault isolation, seeds, and identical results on every backend.
+
+The reference for every backend is :func:`executor.loop.execute` called directly, one plan after
+the other. Plans are a fraction of a second of simulated time; measurement noise is on so that
+the per-plan seeds matter.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import scenarios.batch as batch
+from controllers.panda import PandaModel
+from executor.errors import PlanError
+from executor.loop import ExecutorSettings, execute
+from executor.plan import Plan, circle_plan
+from scenarios.batch import (
+    TIMING_KEYS,
+    main,
+    run_batch,
+    scene_boxes,
+    spawned_seed,
+    summaries_frame,
+    without_timing,
+)
+from scenarios.errors import ScenarioInputError
+
+ROOT = Path(__file__).resolve().parents[1]
+SETTINGS = ExecutorSettings(settle_s=0.05, finish_s=0.3, stop_s=0.3, plots=False,
+                            measurement_noise_std=1e-6, seed=7)
+
+
+def _plans() -> list[Plan]:
+    short = [circle_plan(center=(0.45, 0.0, z), frequency_hz=1.0, turns=0.25, ease_s=0.1)
+             for z in (0.42, 0.48)]
+    # Its first point is out of reach: the executor returns an "unreachable" fault summary.
+    unreachable = Plan(np.array([0.0, 0.2]), np.array([[2.0, 0.0, 0.5], [2.0, 0.1, 0.5]]),
+                       source="unreachable plan")
+    # The same plan twice: with spawned seeds the two rollouts get independent noise.
+    return [short[0], unreachable, short[1], short[0]]
+
+
+@pytest.fixture(scope="module")
+def plans() -> list[Plan]:
+    return _plans()
+
+
+@pytest.fixture(scope="module")
+def reference(plans) -> list[dict]:
+    """Each plan executed directly with the seed run_batch gives it."""
+    robot = PandaModel()
+    return [without_timing(execute(p, dataclasses.replace(SETTINGS, seed=spawned_seed(7, i)),
+                                   robot=robot).summary)
+            for i, p in enumerate(plans)]
+
+
+def _comparable(summaries: list[dict]) -> list[dict]:
+    out = []
+    for s in summaries:
+        s = without_timing(s)
+        assert s.pop("run_dir") is None
+        out.append(s)
+    return out
+
+
+def _assert_matches_reference(summaries, reference):
+    got = _comparable(summaries)
+    assert [s.pop("batch_index") for s in got] == list(range(len(reference)))
+    assert got == reference
+
+
+def test_reference_is_meaningful(reference):
+    assert [s["status"] for s in reference] == ["ok", "unreachable", "ok", "ok"]
+    # The repeated plan: same path, independent noise, hence (slightly) different executions.
+    assert reference[0]["seed"] != reference[3]["seed"]
+    assert reference[0]["tracking_rms_mm"] != reference[3]["tracking_rms_mm"]
+    assert reference[0]["tracking_rms_mm"] == pytest.approx(reference[3]["tracking_rms_mm"],
+                                                            rel=0.05)
+
+
+def test_serial_backend_matches_direct_execution(plans, reference):
+    _assert_matches_reference(run_batch(plans, SETTINGS, backend="serial", progress=False),
+                              reference)
+
+
+def test_joblib_two_jobs_matches_direct_execution(plans, reference):
+    _assert_matches_reference(run_batch(plans, SETTINGS, jobs=2, backend="joblib",
+                                        progress=False), reference)
+
+
+def test_ray_backend_matches_direct_execution(plans, reference):
+    ray = pytest.importorskip("ray")
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             configure_logging=False)
+    try:
+        summaries = run_batch(plans, SETTINGS, jobs=2, backend="ray", progress=False)
+        assert ray.is_initialized(), "a Ray the caller started must be left running"
+    finally:
+        ray.shutdown()
+    _assert_matches_reference(summaries, reference)
+
+
+def test_common_seeds_make_repeated_plans_identical(plans):
+    same = [plans[0], plans[0]]
+    a, b = _comparable(run_batch(same, SETTINGS, backend="serial", progress=False,
+                                 spawn_seeds=False))
+    assert a.pop("batch_index") == 0 and b.pop("batch_index") == 1
+    assert a == b and a["seed"] == SETTINGS.seed
+
+
+def test_spawned_seeds_are_numpy_spawned_children():
+    children = np.random.SeedSequence(7).spawn(5)
+    expected = [int(c.generate_state(1, dtype=np.uint32)[0]) for c in children]
+    # Independent of the batch's size and of the order the plans are run in.
+    assert [spawned_seed(7, i) for i in (4, 0, 3, 1, 2)] == [expected[i] for i in (4, 0, 3, 1, 2)]
+    assert len(set(expected)) == 5
+
+
+def test_an_exception_in_one_execution_does_not_stop_the_batch(monkeypatch, plans):
+    calls = []
+
+    class Result:
+        def __init__(self, plan):
+            self.summary = {"status": "ok", "source": plan.source}
+
+    def fake_execute(plan, settings, out_dir, robot):
+        calls.append(plan.source)
+        if plan.source == "unreachable plan":
+            raise RuntimeError("simulator exploded")
+        return Result(plan)
+
+    monkeypatch.setattr(batch, "execute", fake_execute)
+    summaries = run_batch(plans, SETTINGS, backend="serial", progress=False)
+    assert len(calls) == len(plans)
+    assert [s["status"] for s in summaries] == ["ok", "crashed", "ok", "ok"]
+    crashed = summaries[1]
+    assert crashed["message"] == "RuntimeError: simulator exploded"
+    assert crashed["plan"]["source"] == "unreachable plan" and crashed["batch_index"] == 1
+    assert crashed["seed"] == spawned_seed(SETTINGS.seed, 1)
+
+
+def test_per_plan_settings_and_run_folders(tmp_path, plans):
+    settings = [dataclasses.replace(SETTINGS, solver=s) for s in ("daqp", "proxqp")]
+    summaries = run_batch(plans[:2], settings, backend="serial", out_dir=tmp_path,
+                          progress=False)
+    assert [s["solver"] for s in summaries] == ["daqp", "proxqp"]
+    for i, s in enumerate(summaries):
+        run = Path(s["run_dir"])
+        assert run == tmp_path / f"run_{i:04d}"
+        assert (run / "summary.json").is_file() and (run / "plan.csv").is_file()
+    assert (tmp_path / "run_0000" / "log.parquet").is_file()
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"backend": "dask"}, "unknown backend"),
+    ({"jobs": 0}, "jobs must be"),
+    ({"jobs": 1.5}, "jobs must be"),
+    ({"settings": [SETTINGS]}, "1 settings for 4 plans"),
+    ({"settings": {"rate_hz": 1000}}, "ExecutorSettings"),
+])
+def test_bad_arguments_are_rejected(plans, kwargs, match):
+    with pytest.raises(ScenarioInputError, match=match):
+        run_batch(plans, **{"settings": SETTINGS, **kwargs})
+
+
+def test_bad_plan_items_are_rejected_before_anything_runs(tmp_path):
+    with pytest.raises(PlanError, match="no such plan file"):
+        run_batch([circle_plan(), tmp_path / "missing.csv"])
+    with pytest.raises(PlanError, match="must be an executor.plan.Plan"):
+        run_batch([np.zeros((3, 4))])
+    assert run_batch([]) == []
+    with pytest.raises(ScenarioInputError, match="wrap a single one in a list"):
+        run_batch(circle_plan())
+
+
+def test_cli_writes_the_summary_table(tmp_path, plans, capsys):
+    files = []
+    for name, plan in (("ok.csv", plans[0]), ("far.csv", plans[1])):
+        plan.to_csv(tmp_path / name)
+        files.append(str(tmp_path / name))
+    out = tmp_path / "out"
+    code = main([*files, "--jobs", "1", "--backend", "serial", "--out", str(out),
+                 "--no-progress", "--seed", "3"])
+    assert code == 1  # one plan stopped on a fault
+    table = pd.read_parquet(out / "batch.parquet")
+    assert list(table["status"]) == ["ok", "unreachable"]
+    assert list(table["plan.source"]) == files
+    assert list(table["seed"]) == [spawned_seed(3, 0), spawned_seed(3, 1)]
+    csv = pd.read_csv(out / "batch.csv")
+    assert list(csv.columns) == list(table.columns)
+    np.testing.assert_allclose(csv["executed_msa"], table["executed_msa"])
+    assert (out / "run_0000" / "log.parquet").is_file()
+    assert "unreachable" in capsys.readouterr().out
+    assert main([files[0], "--backend", "serial", "--out", str(out), "--no-progress"]) == 0
+    assert main([str(tmp_path / "nope.csv"), "--out", str(out)]) == 2
+
+
+def test_summaries_frame_flattens_and_orders_columns():
+    frame = summaries_frame([{"status": "ok", "batch_index": 0, "plan": {"source": "a"},
+                              "fault": None},
+                             {"status": "unreachable", "batch_index": 1,
+                              "plan": {"source": "b"}, "fault": {"kind": "unreachable"}}])
+    assert list(frame.columns[:2]) == ["batch_index", "status"]
+    assert list(frame["plan.source"]) == ["a", "b"]
+    assert frame["fault.kind"].iloc[1] == "unreachable"
+    assert not set(TIMING_KEYS) & set(without_timing(dict.fromkeys(TIMING_KEYS, 1.0)))
+
+
+def test_module_entry_point_runs_in_worker_processes(tmp_path, plans):
+    """``python -m scenarios.batch`` runs this file as ``__main__``; its workers must still find
+    the function they execute (the plans fault at once: only the machinery is timed)."""
+    files = []
+    for i in range(2):
+        plans[1].to_csv(tmp_path / f"far{i}.csv")
+        files.append(str(tmp_path / f"far{i}.csv"))
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "scenarios.batch", *files, "--jobs", "2",
+                           "--backend", "joblib", "--out", str(out), "--no-progress"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1, proc.stderr
+    table = pd.read_csv(out / "batch.csv")
+    assert list(table["status"]) == ["unreachable", "unreachable"], table["message"].tolist()
+
+
+def test_scene_boxes_accept_scenario_scenes_and_reject_the_rest():
+    from executor.sim import SceneBox
+    from scenarios.registry import get_scenario
+
+    scene = get_scenario("table-touch").scene()
+    boxes = scene_boxes(scene)
+    assert all(isinstance(b, SceneBox) for b in boxes) and len(boxes) == len(scene)
+    for box, spec in zip(boxes, scene, strict=True):
+        np.testing.assert_allclose(box.position, spec["position"])
+        np.testing.assert_allclose(box.half_extents, spec["half_extents"])
+    assert scene_boxes(boxes) == boxes
+    with pytest.raises(ScenarioInputError, match="only boxes"):
+        scene_boxes([{**scene[0], "shape": "sphere"}])
+    with pytest.raises(ScenarioInputError, match="half_extents"):
+        scene_boxes([{"name": "x", "half_extents": (0.1, -0.1, 0.1), "position": (0, 0, 0)}])
+    with pytest.raises(ScenarioInputError, match="dict or SceneBox"):
+        scene_boxes([(0.1, 0.1, 0.1)])
