@@ -136,20 +136,27 @@ def learn(task: Task, mode: str, beta: float, updates: int, samples: int, epsilo
 
 
 def executed_rollouts(times: np.ndarray, positions: np.ndarray):
-    """Execute each planned trajectory; executed TCP positions and accelerations on ``times``."""
+    """Execute each planned trajectory; executed TCP positions and accelerations on ``times``.
+
+    The executed tracking phase is mapped back to plan time through the run's time scaling. A
+    run stopped by a fault is scored on what it executed: after the stop the TCP holds where it
+    came to rest (zero acceleration), so falling short of the goal costs reward.
+    """
     from executor.loop import ExecutorSettings, execute
 
     settings = ExecutorSettings(plots=False)
-    pos_out, acc_out = np.empty_like(positions), np.empty_like(positions)
+    pos_out, acc_out = np.empty_like(positions), np.zeros_like(positions)
     for i, p in enumerate(positions):
         res = execute(plan_from_samples(times, p), settings)
-        t, log = res.log["t"], res.log
-        track = log.phase_mask("track")
-        tt = t[track] - t[track][0]
-        tt = tt * (times[-1] / max(tt[-1], 1e-9))
+        log, track = res.log, res.log.phase_mask("track")
+        if not track.any():  # never started (first point out of reach): stays at the start
+            pos_out[i] = p[0]
+            continue
+        t = log["t"][track]
+        tt = (t - t[0]) / float(res.summary.get("time_scaling") or 1.0)
         for d in range(positions.shape[-1]):
             pos_out[i, :, d] = np.interp(times, tt, log["tcp_pos"][track, d])
-            acc_out[i, :, d] = np.interp(times, tt, log["tcp_acc"][track, d])
+            acc_out[i, :, d] = np.interp(times, tt, log["tcp_acc"][track, d], right=0.0)
     return pos_out, acc_out
 
 

@@ -52,3 +52,19 @@ def test_reps_improves_the_planned_reward(tmp_path):
     assert len(saved["curves"]["baseline"]["mean"]) == 7
     assert (tmp_path / "reps_curves.png").stat().st_size > 0
 
+
+
+def test_msa_table_executes_plans_of_every_mode():
+    res = msa_table("table-touch", samples=20, execute_k=1, seed=0, betas=())
+    for row in res["rows"]:
+        assert row["executed_n"] == 1 and row["executed_ok"] == 1, row
+        assert row["tracking_rms_mm_mean"] < 2.0
+        # The arm adds its own acceleration on top of the plan's, never removes most of it.
+        assert row["executed_over_planned"] > 0.5
+
+
+def test_reps_scores_executed_rollouts():
+    res = reps_experiment("table-touch", modes=("baseline",), updates=1, samples=2,
+                          repetitions=1, seed=0, execute=True, progress=False)
+    assert res["executed"] is True
+    assert np.all(np.isfinite(res["curves"]["baseline"]["mean"]))
