@@ -161,6 +161,8 @@ def main() -> None:
         "ours_daqp": s_ours,
         "pink_daqp": s_pink,
         "speedup_vs_pink": ratio,
+        # For information: on a shared machine the p99 is dominated by preemption.
+        "speedup_vs_pink_p99": s_pink["p99_us"] / s_ours["p99_us"],
         "target_speedup": TARGET_RATIO,
         "solver_median_us": per_solver,
         "qp_call": overhead,

@@ -1,9 +1,10 @@
-"""Stateful differential-IK controller: one QP per control period, warm-started.
+"""Stateful differential-IK controller: one QP per control period.
 
 Each :meth:`DiffIKController.step` computes the TCP kinematics once, assembles the QP of
 :mod:`controllers.qp` (frame task, posture task, singularity-aware damping; position limits with
 braking, velocity limits, acceleration limits w.r.t. the previous command) and returns the joint
-velocity command for the next period.
+velocity command for the next period. OSQP and ProxQP are warm-started from the previous
+command; DAQP is not, because its warm start made it slower (see DiffIKController).
 """
 
 from __future__ import annotations
@@ -141,8 +142,35 @@ class IKResult:
     status: str = "ok"
 
 
+_new_object = object.__new__
+
+
+def _ik_result(dq: np.ndarray, q_next: np.ndarray, solve_time_us: float,
+               position_error: float) -> IKResult:
+    """``IKResult(dq, q_next, solve_time_us, position_error)``, built for the 1 kHz loop.
+
+    A frozen dataclass's ``__init__`` sets every field through ``object.__setattr__``; that
+    measured ~3 µs per tick here, against ~0.7 µs for filling the instance dictionary, which
+    is all it does (no ``__post_init__``). The result is an ordinary, still frozen, IKResult
+    (tests/test_diffik.py compares the two).
+    """
+    result = _new_object(IKResult)
+    fields_ = result.__dict__
+    fields_["dq"] = dq
+    fields_["q_next"] = q_next
+    fields_["solve_time_us"] = solve_time_us
+    fields_["position_error"] = position_error
+    fields_["status"] = "ok"
+    return result
+
+
+_FLOAT64 = np.dtype(np.float64)
+
+
 def _vector(x: object, n: int, name: str) -> np.ndarray:
-    if not (type(x) is np.ndarray and x.dtype == np.float64):
+    # Identity of the (singleton) native float64 dtype is the cheap test; anything else, a
+    # byte-swapped float64 included, goes through asarray.
+    if not (type(x) is np.ndarray and x.dtype is _FLOAT64):
         try:
             x = np.asarray(x, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -157,7 +185,7 @@ def _vector(x: object, n: int, name: str) -> np.ndarray:
 
 
 def _rotation(R: object, name: str) -> np.ndarray:
-    if not (type(R) is np.ndarray and R.dtype == np.float64):
+    if not (type(R) is np.ndarray and R.dtype is _FLOAT64):
         try:
             R = np.asarray(R, dtype=float)
         except (TypeError, ValueError) as exc:
@@ -216,23 +244,37 @@ class DiffIKController:
         self.workspace = QPWorkspace(n, sum(r.n_rows for r in self.row_limits))
         self._kin = Kinematics(np.zeros(n), np.zeros(3), np.eye(3), np.zeros((6, n)))
         self._n_rows = self.workspace.n_rows
-        self._dq_prev = np.zeros(n)
+        # The previous command twice, [v_prev; v_prev], for the bounds of both sides at once.
+        self._dq_prev2 = np.zeros((2, n))
+        self._dq_prev2_flat = self._dq_prev2.reshape(-1)
+        self._dq_prev = self._dq_prev2[0]
         self._warm: np.ndarray | None = None
         self._hold_rotation: np.ndarray | None = None
         self._options = solver_options(s.solver, s.solver_tolerance)
+        self._options_tolerance = s.solver_tolerance
+        self._solver = s.solver
         # DAQP is an active-set method started from an empty working set, which is the optimal
-        # one while no bound is active (most periods). Its warm start (primal_start) runs an
-        # extra phase that recovers an active set from the guess: measured on the bench's
-        # tracking loop it made the DAQP call ~5 µs slower (median, 22 -> 27 µs) and never
-        # faster, so DAQP solves cold. OSQP and ProxQP (iterative) start from the previous
-        # command.
+        # one while no bound is active (most periods); given a primal start it first runs a
+        # phase that recovers an active set from the guess. On the bench's tracking circle the
+        # same QPs solved through qpsolvers took 35 µs warm-started from the previous command
+        # against 30-31 µs cold (medians of 6000, identical solutions), so DAQP solves cold.
+        # OSQP and ProxQP (iterative) start from the previous command.
         self._use_warm_start = s.solver != "daqp"
-        # The objective and bounds of the default tasks and limits are assembled by _assemble
-        # (the same sums as build_qp, with fewer small-array operations); lists edited by the
-        # user fall back to the generic build_qp.
+        # The default tasks and limits are assembled by _assemble, which computes the same QP
+        # as build_qp with fewer small-array operations; lists edited after construction fall
+        # back to build_qp.
         self._fused_tasks = list(self.tasks)
         self._fused_limits = list(self.limits)
         self._g = np.zeros(n)
+        self._eye = np.eye(n)
+        self._mu_eye = np.zeros((n, n))
+        self._mu = 0.0
+        self._position_limit = self.limits[0]
+        self._bounds_dt: float | None = None
+        # Whether the previous command is known to lie within the velocity bounds widened by
+        # a_max dt, which rules out crossed velocity/acceleration bounds (see _assemble): true
+        # after a solve of the default QP, false after reset(q, dq) with an arbitrary dq.
+        self._previous_in_box = self._solution_in_box = False
         self._joint_names = robot.joint_names
 
     @property
@@ -254,7 +296,8 @@ class DiffIKController:
         n = self.robot.nq
         q = _vector(q, n, "q").copy()
         dq = np.zeros(n) if dq is None else _vector(dq, n, "dq").copy()
-        self._dq_prev[:] = dq
+        self._dq_prev2[...] = dq
+        self._previous_in_box = False
         self._warm = None
         self.posture_task.target[:] = q
         self._hold_rotation = self.robot.fk(q)[1]
@@ -303,50 +346,79 @@ class DiffIKController:
                  else _rotation(target_rotation, "target_rotation"))
         w_ref = (None if target_angular_velocity is None
                  else _vector(target_angular_velocity, 3, "target_angular_velocity"))
-        s = self.settings
-        dt = s.dt
-        kin = self.robot.compute_kinematics(q, out=self._kin)
+        dt = self.settings.dt
+        kin = self.robot.compute_kinematics(q, self._kin)
         self.frame_task.set_target(p_ref, R_ref, v_ref, w_ref)
-        if self.tasks == self._fused_tasks and self.limits == self._fused_limits:
+        fused = self.tasks == self._fused_tasks and self.limits == self._fused_limits
+        if fused:
             problem = self._assemble(kin, dt)
         else:
             problem = build_qp(kin, self.tasks, self.limits, self._dq_prev, dt,
                                row_limits=self.row_limits, workspace=self.workspace,
                                joint_names=self._joint_names)
-        dq = solve_problem(problem, s.solver, initvals=self._warm, tolerance=s.solver_tolerance,
-                           options=self._options)
-        self._dq_prev[:] = dq
+        # Solver and options are those of construction (the options depend on the solver).
+        dq = solve_problem(problem, self._solver, self._warm, self._options_tolerance,
+                           self._options)
+        self._dq_prev2[...] = dq
+        self._previous_in_box = fused and self._solution_in_box
         if self._use_warm_start:
             self._warm = self._dq_prev
         q_next = dq * dt
         q_next += q
-        elapsed = 1e6 * (time.perf_counter() - t0)
-        return IKResult(dq=dq, q_next=q_next, solve_time_us=elapsed,
-                        position_error=self.frame_task.position_error)
+        return _ik_result(dq, q_next, 1e6 * (time.perf_counter() - t0),
+                          self.frame_task.position_error)
+
+    def _prepare_bounds(self, dt: float) -> None:
+        _, velocity, acceleration = self._fused_limits
+        step = acceleration.max_change(dt)
+        inf = np.full(step.size, np.inf)
+        # Layout of QPWorkspace.bounds: [ub; lb].
+        self._bound_step = np.concatenate([step, -step])
+        self._bound_hi = np.concatenate([velocity.v_max, inf])
+        self._bound_lo = np.concatenate([-inf, velocity.v_min])
+        # A solution lies within [-v_max, v_max] (the position bounds only tighten it) up to
+        # the solver's primal tolerance; if that is well below a_max dt, the next period's
+        # velocity and acceleration bounds cannot cross.
+        self._solution_in_box = float(step.min()) > 10.0 * self._options_tolerance
+        self._previous_in_box = False
+        self._bounds_dt = dt
 
     def _assemble(self, kin: Kinematics, dt: float) -> qpsolvers.Problem:
         """The QP of :func:`~controllers.qp.build_qp` for the default tasks and limits.
 
-        Same terms, arranged for few operations: the frame task writes ``H = J^T J`` and
-        ``g = J^T xi`` (no zeroing, no accumulation), posture and damping are multiples of the
-        identity added to the diagonal in one go, and the velocity and acceleration bounds are
-        computed together. tests/test_diffik.py checks it against build_qp.
+        Same terms, arranged for few operations (at n = 7 each numpy call costs more than its
+        arithmetic): the frame task writes ``H = J^T J`` and ``g = J^T xi`` (no zeroing, no
+        accumulation), posture and damping, multiples of the identity, are added as one
+        cached ``mu I``, the velocity and acceleration bounds of both sides are computed on the
+        stacked ``[ub; lb]``, and the test for crossed bounds runs only where they can cross.
+        tests/test_diffik.py checks the result against build_qp.
         """
         ws = self.workspace
-        self.frame_task.normal_equations(kin, ws.H, self._g)
         posture = self.posture_task
-        ws.H_diagonal += posture.weight + self.damping_task.update(kin.jacobian)
+        self.frame_task.normal_equations(kin, ws.H, self._g)
+        mu = posture.weight + self.damping_task.update(kin.jacobian)
+        if mu != self._mu:  # mu I changes only near singularities
+            np.multiply(self._eye, mu, out=self._mu_eye)
+            self._mu = mu
+        # Adding the whole (n, n) mu I is cheaper than a strided add to the diagonal.
+        np.add(ws.H, self._mu_eye, out=ws.H)
         np.subtract(posture.gradient(kin.q), self._g, out=ws.c)
-        position, velocity, acceleration = self._fused_limits
-        dq_prev, lb, ub = self._dq_prev, ws.lb, ws.ub
-        step = acceleration.max_change(dt)
-        np.add(dq_prev, step, out=ub)
-        np.minimum(ub, velocity.v_max, out=ub)
-        np.subtract(dq_prev, step, out=lb)
-        np.maximum(lb, velocity.v_min, out=lb)
-        position.bounds(kin.q, dq_prev, dt, lb, ub)
-        if any(map(operator.gt, lb.tolist(), ub.tolist())):
-            resolve_empty_bounds(ws, kin.q, dq_prev, dt, self.limits, self._joint_names)
+        if dt != self._bounds_dt:
+            self._prepare_bounds(dt)
+        # [ub; lb] = [min(v_prev + a dt, v_max); max(v_prev - a dt, -v_max)]
+        bounds = np.add(self._dq_prev2_flat, self._bound_step, out=ws.bounds)
+        np.minimum(bounds, self._bound_hi, out=bounds)
+        np.maximum(bounds, self._bound_lo, out=bounds)
+        # Only near a position limit, or after a reset to an arbitrary velocity, can the
+        # bounds cross (ub = min(v_prev + a dt, v_max) < lb = max(v_prev - a dt, -v_max) needs
+        # |v_prev| > v_max + a dt otherwise).
+        position = self._position_limit
+        near_limit = position.active(kin.q, dt)
+        if near_limit:
+            position.bounds(kin.q, self._dq_prev, dt, ws.lb, ws.ub)
+        if ((near_limit or not self._previous_in_box)
+                and any(map(operator.gt, ws.lb.tolist(), ws.ub.tolist()))):
+            resolve_empty_bounds(ws, kin.q, self._dq_prev, dt, self.limits, self._joint_names)
         row = 0
         for rl in self.row_limits:
             rl.inequalities(kin, ws.G[row:row + rl.n_rows], ws.h[row:row + rl.n_rows])

@@ -8,6 +8,8 @@ The command ``v`` is held for one control period ``dt``: ``q_next = q + v dt``.
 
 from __future__ import annotations
 
+import operator
+
 import numpy as np
 
 from controllers.errors import InvalidConfigurationError
@@ -113,11 +115,11 @@ class ConfigurationLimit:
         """Whether some joint is close enough to a limit for its bound to be below ``v_cap``."""
         if dt != self._dt:
             self._prepare(dt)
-        # A Python loop over seven floats beats four numpy calls here (1 kHz loop).
-        for x, hi, lo in zip(q.tolist(), self._q_hi, self._q_lo, strict=True):
-            if x > hi or x < lo:
-                return True
-        return False
+        # Comparing seven Python floats beats four numpy calls here (1 kHz loop).
+        qs = q.tolist()
+        if len(qs) != len(self._q_hi):
+            raise ValueError(f"q has {len(qs)} joints, the limits {len(self._q_hi)}")
+        return any(map(operator.gt, qs, self._q_hi)) or any(map(operator.lt, qs, self._q_lo))
 
     def bounds(self, q: np.ndarray, dq_prev: np.ndarray, dt: float, lb: np.ndarray,
                ub: np.ndarray) -> None:

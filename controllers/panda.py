@@ -32,6 +32,10 @@ FRANKA_A_MAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])  # rad/s^2
 FRANKA_J_MAX = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])  # rad/s^3
 FRANKA_TAU_MAX = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])  # N m
 
+# Module-level names for the 1 kHz path (saves attribute lookups on the pinocchio module).
+_frame_jacobian = pin.computeFrameJacobian
+_LOCAL_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
+
 
 def panda_urdf_path() -> pathlib.Path:
     """Locate example-robot-data's ``panda.urdf``.
@@ -237,8 +241,7 @@ class PandaModel:
             ``out``, or a new Kinematics owning copies if ``out`` is None.
         """
         # computeFrameJacobian runs the forward kinematics of the chain and updates oMf.
-        J = pin.computeFrameJacobian(self.model, self.data, q, self.tcp_frame_id,
-                                     pin.LOCAL_WORLD_ALIGNED)
+        J = _frame_jacobian(self.model, self.data, q, self.tcp_frame_id, _LOCAL_WORLD_ALIGNED)
         if out is None:
             oMf = self.data.oMf[self.tcp_frame_id]
             return Kinematics(np.array(q, dtype=float), oMf.translation.copy(),

@@ -33,6 +33,7 @@ SUPPORTED_SOLVERS = ("daqp", "osqp", "proxqp")
 # Per-solver functions of qpsolvers (name -> solve_problem-like function), as used by
 # qpsolvers.solve_problem itself.
 _SOLVE_FUNCTION = qpsolvers.solvers.solve_function
+_SOLVE_DAQP = _SOLVE_FUNCTION.get("daqp")
 
 
 class Task(Protocol):
@@ -100,6 +101,19 @@ class QPWorkspace:
         Number of decision variables (joints).
     n_rows : int
         Number of inequality rows ``G v <= h`` (0 for bounds only).
+
+    Attributes
+    ----------
+    H : numpy.ndarray, shape (n, n)
+    H_diagonal : numpy.ndarray, shape (n,)
+        Writable view of the diagonal of ``H``.
+    c : numpy.ndarray, shape (n,)
+    bounds : numpy.ndarray, shape (2 n,)
+        ``[ub; lb]`` (rad/s); ``ub`` and ``lb`` are views of its halves.
+    G : numpy.ndarray, shape (n_rows, n), or None
+    h : numpy.ndarray, shape (n_rows,), or None
+    problem : qpsolvers.Problem
+        The problem made of these arrays (no copies).
     """
 
     def __init__(self, n: int, n_rows: int = 0) -> None:
@@ -108,8 +122,10 @@ class QPWorkspace:
         # Writable view of H's diagonal, for terms that are multiples of the identity.
         self.H_diagonal = self.H.reshape(-1)[:: n + 1]
         self.c = np.zeros(n)
-        self.lb = np.full(n, -np.inf)
-        self.ub = np.full(n, np.inf)
+        # ub and lb are the halves of one buffer so that both can be computed by one operation.
+        self.bounds = np.concatenate([np.full(n, np.inf), np.full(n, -np.inf)])
+        self.ub = self.bounds[:n]
+        self.lb = self.bounds[n:]
         self.G = np.zeros((n_rows, n)) if n_rows else None
         self.h = np.zeros(n_rows) if n_rows else None
         self.problem = qpsolvers.Problem(self.H, self.c, self.G, self.h, lb=self.lb, ub=self.ub)
@@ -287,39 +303,54 @@ def solve_problem(problem: qpsolvers.Problem, solver: str = "daqp",
     """
     if options is None:
         options = solver_options(solver, tolerance)
+    if solver == "daqp" and _SOLVE_DAQP is not None:
+        # The 1 kHz path: qpsolvers' DAQP entry point (what qpsolvers.solve_problem dispatches
+        # to after check_constraints) and a solution that needs no clipping (active set).
+        problem.check_constraints()
+        try:
+            solution = _SOLVE_DAQP(problem, initvals, **options)
+        except (ValueError, ArithmeticError) as exc:
+            raise QPError(f"daqp failed on the IK QP: {exc}") from exc
+        x = solution.x
+        # A NaN anywhere makes the sum NaN (a Python sum is cheapest on a few elements).
+        if solution.found and x is not None and math.isfinite(sum(x.tolist())):
+            return x
+        _raise_not_solved(problem, solver)
     if solver == "osqp":
         # OSQP is sparse; converting here spares qpsolvers a conversion warning.
         problem = qpsolvers.Problem(scipy.sparse.csc_matrix(problem.P), problem.q,
                                     None if problem.G is None else
                                     scipy.sparse.csc_matrix(problem.G),
                                     problem.h, lb=problem.lb, ub=problem.ub)
+    solve = _SOLVE_FUNCTION.get(solver)
+    if solve is None or solver not in SUPPORTED_SOLVERS:
+        check_solver(solver)  # raises UnknownSolverError
     try:
         if solver == "osqp":
             solution = _solve_osqp(problem, initvals, options)
         else:
-            # qpsolvers' per-solver entry point: what qpsolvers.solve_problem dispatches to
-            # after the same check_constraints, without rebuilding its keyword dictionary.
             problem.check_constraints()
-            solution = _SOLVE_FUNCTION[solver](problem, initvals=initvals, **options)
+            solution = solve(problem, initvals=initvals, **options)
     except (ValueError, ArithmeticError) as exc:
         raise QPError(f"{solver} failed on the IK QP: {exc}") from exc
     x = solution.x
-    # A NaN anywhere makes the sum NaN (a Python sum is cheapest on a few elements).
     if not solution.found or x is None or not math.isfinite(sum(x.tolist())):
-        if problem.G is not None:
-            raise QPInfeasibleError(f"{solver} found no solution: the {problem.G.shape[0]} "
-                                    "inequality rows are inconsistent with the joint bounds")
-        raise QPError(f"{solver} did not solve the IK QP (bounds only, so not infeasible)")
-    if solver != "daqp":
-        # First-order solvers stop within tolerance of the box: clip so bounds hold exactly,
-        # and reject a solution that was not within tolerance in the first place.
-        clipped = np.clip(x, problem.lb, problem.ub)
-        violation = float(np.max(np.abs(clipped - x)))
-        if violation > 1e3 * max(tolerance, 1e-9):
-            raise QPError(f"{solver} returned a command outside the joint bounds by "
-                          f"{violation:.3g} rad/s")
-        x = clipped
-    return x
+        _raise_not_solved(problem, solver)
+    # First-order solvers stop within tolerance of the box: clip so bounds hold exactly, and
+    # reject a solution that was not within tolerance in the first place.
+    clipped = np.clip(x, problem.lb, problem.ub)
+    violation = float(np.max(np.abs(clipped - x)))
+    if violation > 1e3 * max(tolerance, 1e-9):
+        raise QPError(f"{solver} returned a command outside the joint bounds by "
+                      f"{violation:.3g} rad/s")
+    return clipped
+
+
+def _raise_not_solved(problem: qpsolvers.Problem, solver: str) -> None:
+    if problem.G is not None:
+        raise QPInfeasibleError(f"{solver} found no solution: the {problem.G.shape[0]} "
+                                "inequality rows are inconsistent with the joint bounds")
+    raise QPError(f"{solver} did not solve the IK QP (bounds only, so not infeasible)")
 
 
 def solve_ik(kin: Kinematics, tasks: Sequence[Task], limits: Sequence[BoundLimit],

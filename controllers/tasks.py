@@ -17,6 +17,9 @@ import scipy.linalg.lapack
 from controllers.errors import InvalidConfigurationError
 from controllers.panda import Kinematics
 
+_dpotrf = scipy.linalg.lapack.dpotrf
+_log3 = pin.log3
+
 
 def _nonnegative(value: float, name: str, allow_inf: bool = False) -> float:
     value = float(value)
@@ -54,9 +57,10 @@ class FrameTask:
     Attributes
     ----------
     error : numpy.ndarray, shape (6,)
-        ``[e_p (m); e_o (rad)]`` at the last :meth:`contribute`.
+        ``[e_p (m); e_o (rad)]`` at the last :meth:`twist` (called by :meth:`contribute` and
+        :meth:`normal_equations`).
     position_error, orientation_error : float
-        ``|e_p|`` (m) and ``|e_o|`` (rad) at the last :meth:`contribute`.
+        ``|e_p|`` (m) and ``|e_o|`` (rad) at the last :meth:`twist`.
     """
 
     def __init__(self, position_weight: float = 1.0, orientation_weight: float = 1.0,
@@ -68,14 +72,12 @@ class FrameTask:
         self.position_gain = _nonnegative(position_gain, "position_gain")
         self.orientation_gain = _nonnegative(orientation_gain, "orientation_gain")
         self._w = np.repeat([self.position_weight, self.orientation_weight], 3)[:, None]
-        self._gains = np.repeat([self.position_gain, self.orientation_gain], 3)
         self.position_deceleration = _nonnegative(position_deceleration,
                                                   "position_deceleration", allow_inf=True)
         self.orientation_deceleration = _nonnegative(orientation_deceleration,
                                                      "orientation_deceleration", allow_inf=True)
         self._kp_cap = math.sqrt(2.0 * self.position_deceleration)
         self._ko_cap = math.sqrt(2.0 * self.orientation_deceleration)
-        self._gains_sat = self._gains.copy()
         self.position_error = 0.0
         self.orientation_error = 0.0
         self._unit_weights = self.position_weight == self.orientation_weight == 1.0
@@ -84,12 +86,14 @@ class FrameTask:
         self.target_rotation = np.eye(3)
         self.target_velocity: np.ndarray | None = None
         self.target_angular_velocity: np.ndarray | None = None
-        self.error = np.zeros(6)
-        # Views of the halves, made once (slicing costs as much as the arithmetic at n = 3).
-        self._e_p, self._e_o = self.error[:3], self.error[3:]
-        self._xi_p, self._xi_o = self._xi[:3], self._xi[3:]
+        self._error = (0.0,) * 6
         self._R_err = np.zeros((3, 3))
         self._n = -1
+
+    @property
+    def error(self) -> np.ndarray:
+        """``[e_p (m); e_o (rad)]``, shape (6,), at the last :meth:`twist` (a new array)."""
+        return np.array(self._error)
 
     def set_target(self, position: np.ndarray, rotation: np.ndarray,
                    velocity: np.ndarray | None = None,
@@ -116,27 +120,31 @@ class FrameTask:
         Updates :attr:`error`, :attr:`position_error` and :attr:`orientation_error`. The
         returned array is a buffer of this task, overwritten by the next call.
         """
-        np.subtract(self.target_position, kin.position, out=self._e_p)
-        self._e_o[...] = pin.log3(np.dot(self.target_rotation, kin.rotation.T,
-                                         out=self._R_err))
-        el = self.error.tolist()
-        self.position_error = pe = math.hypot(el[0], el[1], el[2])
-        self.orientation_error = oe = math.hypot(el[3], el[4], el[5])
-        gains = self._gains
+        # On Python floats: for three- and six-vectors that is cheaper than numpy calls, and
+        # it rounds the same way (one product and one sum per entry).
+        r0, r1, r2 = self.target_position.tolist()
+        p0, p1, p2 = kin.position.tolist()
+        e0, e1, e2 = r0 - p0, r1 - p1, r2 - p2
+        # ndarray.dot rather than np.dot: it skips the __array_function__ dispatch, ~0.5 µs of
+        # each small product here.
+        e3, e4, e5 = _log3(self.target_rotation.dot(kin.rotation.T, out=self._R_err)).tolist()
+        self.position_error = pe = math.hypot(e0, e1, e2)
+        self.orientation_error = oe = math.hypot(e3, e4, e5)
         # Square-root law far from the target: the feedback speed sqrt(2 d e) is one that can
         # still be stopped within the error at deceleration d, so a large error is closed
         # without the overshoot of a saturated proportional loop.
         kp = min(self.position_gain, self._kp_cap / math.sqrt(pe or 1.0))
         ko = min(self.orientation_gain, self._ko_cap / math.sqrt(oe or 1.0))
-        if kp < self.position_gain or ko < self.orientation_gain:
-            gains = self._gains_sat
-            gains[:3] = kp
-            gains[3:] = ko
-        xi = np.multiply(self.error, gains, out=self._xi)
+        x0, x1, x2, x3, x4, x5 = kp * e0, kp * e1, kp * e2, ko * e3, ko * e4, ko * e5
         if self.target_velocity is not None:
-            np.add(self._xi_p, self.target_velocity, out=self._xi_p)
+            v0, v1, v2 = self.target_velocity.tolist()
+            x0, x1, x2 = x0 + v0, x1 + v1, x2 + v2
         if self.target_angular_velocity is not None:
-            np.add(self._xi_o, self.target_angular_velocity, out=self._xi_o)
+            w0, w1, w2 = self.target_angular_velocity.tolist()
+            x3, x4, x5 = x3 + w0, x4 + w1, x5 + w2
+        self._error = (e0, e1, e2, e3, e4, e5)
+        xi = self._xi
+        xi[:] = (x0, x1, x2, x3, x4, x5)
         return xi
 
     def normal_equations(self, kin: Kinematics, H: np.ndarray, g: np.ndarray) -> None:
@@ -153,8 +161,8 @@ class FrameTask:
             WJ = J
         else:
             WJ = np.multiply(self._w, J, out=self._WJ)
-        np.dot(J.T, WJ, out=H)
-        np.dot(xi, WJ, out=g)
+        J.T.dot(WJ, out=H)
+        xi.dot(WJ, out=g)
 
     def contribute(self, kin: Kinematics, H: np.ndarray, c: np.ndarray) -> None:
         """Add this task to ``H`` (n, n) and ``c`` (n,) in place."""
@@ -245,13 +253,15 @@ class DampingTask:
     def lambda_at(self, jacobian: np.ndarray) -> float:
         """Damping ``lambda`` for a Jacobian of shape (m, n), m <= n."""
         m = jacobian.shape[0]
-        if self._JJt.shape != (m, m):
-            self._JJt = np.empty((m, m))
-        JJt = np.dot(jacobian, jacobian.T, out=self._JJt)
-        # det(J J^T) = prod(diag(L))^2 for the Cholesky factor L; a failed factorization
-        # (info > 0) means J J^T is singular to machine precision, i.e. w = 0.
-        L, info = scipy.linalg.lapack.dpotrf(JJt, lower=1, clean=0)
-        w = math.prod(L.diagonal().tolist()) if info == 0 else 0.0
+        JJt = self._JJt
+        if JJt.shape[0] != m:
+            JJt = self._JJt = np.empty((m, m))
+        jacobian.dot(jacobian.T, out=JJt)
+        # det(J J^T) = prod(diag(U))^2 for the Cholesky factor U; a failed factorization
+        # (info > 0) means J J^T is singular to machine precision, i.e. w = 0. (LAPACK's
+        # default arguments: keyword parsing costs f2py more than the 6 x 6 factorization.)
+        U, info = _dpotrf(JJt)
+        w = math.prod(U.diagonal().tolist()) if info == 0 else 0.0
         self.manipulability = w
         w0 = self.manipulability_threshold
         lam = self.damping

@@ -1,5 +1,7 @@
 """The stateful differential-IK controller in closed loop (kinematic plant q += dq dt)."""
 
+import dataclasses
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -7,11 +9,16 @@ import pytest
 from controllers import (
     SUPPORTED_SOLVERS,
     DiffIKController,
+    IKResult,
     IKSettings,
     InvalidConfigurationError,
     PandaModel,
+    QPInfeasibleError,
     UnknownSolverError,
+    VelocityLimit,
+    build_qp,
 )
+from controllers.diffik import _ik_result
 
 
 @pytest.fixture(scope="module")
@@ -190,3 +197,122 @@ def test_bad_inputs_raise(robot):
         ctrl.reset(q_nan)
     # A failed step leaves the controller usable.
     assert np.all(np.isfinite(ctrl.step(robot.q_neutral, p0).dq))
+
+
+def random_state(robot, rng, near_limits):
+    """A configuration (optionally within 0.05 rad of a position limit), a previous command
+    inside the velocity box and a target pose and twist near the TCP."""
+    lim = robot.limits
+    q = rng.uniform(lim.q_min + 0.05, lim.q_max - 0.05)
+    if near_limits:
+        j = rng.integers(7)
+        q[j] = (lim.q_max[j] - rng.uniform(0, 0.05) if rng.random() < 0.5
+                else lim.q_min[j] + rng.uniform(0, 0.05))
+    dq_prev = rng.uniform(-0.5, 0.5) * lim.v_max
+    p, R = robot.fk(q)
+    p_ref = p + rng.normal(scale=0.02, size=3)
+    R_ref = pin.exp3(rng.normal(scale=0.1, size=3)) @ R
+    return q, dq_prev, p_ref, R_ref, rng.normal(size=3) * 0.2, rng.normal(size=3) * 0.5
+
+
+@pytest.mark.parametrize("near_limits", [False, True])
+def test_controller_assembly_equals_build_qp(robot, near_limits):
+    # The controller assembles its default QP in fused form (fewer array operations); the
+    # generic build_qp sums the same task and limit objects term by term.
+    rng = np.random.default_rng(7)
+    ctrl = DiffIKController(robot)
+    dt = ctrl.settings.dt
+    n_compared = n_infeasible = 0
+    while n_compared < 25:
+        q, dq_prev, p_ref, R_ref, v_ref, w_ref = random_state(robot, rng, near_limits)
+        ctrl.reset(robot.q_neutral + 0.1, dq_prev)
+        kin = robot.compute_kinematics(q)
+        ctrl.frame_task.set_target(p_ref, R_ref, v_ref, w_ref)
+        try:
+            generic = build_qp(kin, ctrl.tasks, ctrl.limits, ctrl.previous_command, dt,
+                               joint_names=robot.joint_names)
+        except QPInfeasibleError as exc:
+            # Moving fast toward a near limit: both assemblies refuse, naming the same joint.
+            with pytest.raises(QPInfeasibleError) as fused_exc:
+                ctrl._assemble(kin, dt)
+            assert str(fused_exc.value) == str(exc)
+            n_infeasible += 1
+            continue
+        fused = ctrl._assemble(kin, dt)  # in the controller's workspace, not build_qp's
+        n_compared += 1
+        np.testing.assert_allclose(fused.P, generic.P, rtol=1e-14, atol=1e-15)
+        np.testing.assert_allclose(fused.q, generic.q, rtol=1e-14, atol=1e-15)
+        np.testing.assert_array_equal(fused.lb, generic.lb)
+        np.testing.assert_array_equal(fused.ub, generic.ub)
+        # The frame task's error against forward kinematics.
+        p, R = robot.fk(q)
+        np.testing.assert_allclose(ctrl.frame_task.error[:3], p_ref - p, atol=1e-15)
+        np.testing.assert_allclose(ctrl.frame_task.error[3:], pin.log3(R_ref @ R.T),
+                                   atol=1e-12)
+    assert (n_infeasible > 0) == near_limits
+
+
+def test_controller_assembly_near_a_singularity_equals_build_qp(robot):
+    # The damping (and hence the cached mu I) changes from tick to tick here.
+    ctrl = DiffIKController(robot)
+    q = np.array([0.0, 0.3, 0.0, -0.0698, 0.0, 0.4, 0.0])
+    ctrl.reset(q)
+    far = robot.fk(q)[0] * 1.5
+    for _ in range(30):
+        kin = robot.compute_kinematics(q.copy())
+        ctrl.frame_task.set_target(far, ctrl._hold_rotation)
+        fused = ctrl._assemble(kin, ctrl.settings.dt)
+        H = fused.P.copy()
+        generic = build_qp(kin, ctrl.tasks, ctrl.limits, ctrl.previous_command,
+                           ctrl.settings.dt)
+        np.testing.assert_allclose(H, generic.P, rtol=1e-14, atol=1e-15)
+        q = ctrl.step(q, far).q_next
+    assert ctrl.damping_task.value > 10 * ctrl.settings.damping
+
+
+def test_edited_limit_list_is_honoured(robot):
+    # Replacing a limit after construction leaves the fused assembly for build_qp.
+    ctrl = DiffIKController(robot)
+    slow = 0.01 * robot.limits.v_max
+    ctrl.limits[1] = VelocityLimit(slow)
+    q = robot.q_neutral.copy()
+    ctrl.reset(q)
+    target = robot.fk(q)[0] + np.array([0.05, 0.0, 0.0])
+    for _ in range(50):
+        res = ctrl.step(q, target)
+        assert np.all(np.abs(res.dq) <= slow + 1e-12)
+        q = res.q_next
+    assert np.max(np.abs(res.dq) - slow) > -1e-9  # the slow limit is active
+
+
+def test_reset_to_a_velocity_beyond_the_limits_is_infeasible(robot):
+    # |v_prev| > v_max + a_max dt: the acceleration and velocity bounds of joint 3 cross.
+    ctrl = DiffIKController(robot)
+    dq = np.zeros(7)
+    dq[2] = robot.limits.v_max[2] + 2 * robot.limits.a_max[2] * ctrl.settings.dt
+    ctrl.reset(robot.q_neutral, dq)
+    with pytest.raises(QPInfeasibleError, match="panda_joint3"):
+        ctrl.step(robot.q_neutral, robot.fk(robot.q_neutral)[0])
+
+
+def test_fast_result_is_an_ordinary_frozen_result():
+    dq, q_next = np.arange(7.0), np.ones(7)
+    fast = _ik_result(dq, q_next, 12.5, 1e-3)
+    assert fast == IKResult(dq=dq, q_next=q_next, solve_time_us=12.5, position_error=1e-3)
+    assert fast.status == "ok" and fast.dq is dq
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.dq = q_next
+
+
+def test_rotation_check_tolerance(robot):
+    ctrl = DiffIKController(robot)
+    ctrl.reset(robot.q_neutral)
+    p0, R0 = robot.fk(robot.q_neutral)
+    # Within the 1e-6 orthonormality tolerance: accepted; beyond it, or a reflection: rejected.
+    ctrl.step(robot.q_neutral, p0, None, R0 * (1 + 2e-7))
+    with pytest.raises(InvalidConfigurationError, match="rotation"):
+        ctrl.step(robot.q_neutral, p0, None, R0 * (1 + 1e-5))
+    with pytest.raises(InvalidConfigurationError, match="rotation"):
+        ctrl.step(robot.q_neutral, p0, None, R0 @ np.diag([1.0, 1.0, -1.0]))
+    # Lists are accepted as the rotation like arrays.
+    ctrl.step(robot.q_neutral, p0, None, R0.tolist())

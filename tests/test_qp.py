@@ -310,3 +310,12 @@ def test_damping_grows_near_singularity(robot):
     assert lam_ready == pytest.approx(1e-6)
     assert lam_sing > 1e-3
     assert lam_sing == pytest.approx(1e-6 + 1e-2 * (1 - damp.manipulability / 0.01) ** 2)
+
+
+def test_unknown_solver_with_precomputed_options(robot):
+    # The per-solver dispatch of solve_problem still names an unsupported solver.
+    kin = robot.compute_kinematics(robot.q_neutral.copy())
+    tasks = make_tasks(kin, kin.position, kin.rotation, np.zeros(3), np.zeros(3))
+    problem = build_qp(kin, tasks, franka_limits(robot), np.zeros(7), DT)
+    with pytest.raises(UnknownSolverError, match="quadprog"):
+        solve_problem(problem, "quadprog", options={})
