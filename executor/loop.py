@@ -20,6 +20,13 @@ Joint control is computed torque, ``τ = RNEA(q, q̇, q̈_ff + Kp (q_ref − q) 
 clipped to the torque limits. The QP integrates its own command (``q_ref``), so it produces a
 smooth joint reference regardless of the tracking error; the executed motion and its tracking
 error are then what the dynamics and the torque limits allow.
+
+Cost: a tick does what the next tick or the safety checks need (ruckig, the QP, RNEA, one
+simulator step and readout, the TCP position for the watchdog) and records its measured values
+as one row; what is only logged (time, plan reference, tracking error, the TCP's velocity,
+acceleration and orientation) is computed from the recorded rows after the run, inside the
+loop's timing. The QP works at its own joint reference ``q_ref``, the recording and torques at
+the measured ``q``, so the two share no kinematics.
 """
 
 from __future__ import annotations
@@ -370,23 +377,31 @@ def run_control_loop(setup: RunSetup, sim: PandaSim, controller: DiffIKControlle
     model, data, tcp = robot.model, robot.data, robot.tcp_frame_id
     lim = robot.limits
     dt = ref.dt
+    kp, kd = float(settings.kp), float(settings.kd)
     n_settle = int(round(settings.settle_s / dt))
     n_ref = ref.n_steps
     n_hold = int(round(_HOLD_S / dt))
     brake = JointBrake(lim.a_max, lim.j_max, dt)
     watchdog = _Watchdog(lim, settings.max_tracking_error_m)
-    tau_lo, tau_hi = -lim.tau_max, lim.tau_max
-    zero3 = np.zeros(3)
+    # Arithmetic on 3- and 7-vectors is done on lists of Python floats (suffix _l): at that
+    # size the numpy calls of an expression cost more than its arithmetic looped over the
+    # elements (twice as much for the computed torque's), and element by element these are
+    # the same IEEE operations as the array expressions. Arrays are made only where Pinocchio
+    # and the controller take them.
+    tau_lo, tau_hi = (-lim.tau_max).tolist(), lim.tau_max.tolist()
+    zero3 = [0.0, 0.0, 0.0]
+    rotations, omegas, unreachable_tick = setup.rotations, setup.omega, setup.unreachable_tick
 
     sim.reset(setup.q_start)
     controller.reset(setup.q_start)
-    # Orientations are converted after the loop, in one vectorized pass.
-    tcp_rotation = np.empty((rec.capacity, 3, 3))
     q, dq = sim.read()
-    q_ref, dq_ref = setup.q_start.copy(), np.zeros(robot.nq)  # joint reference at this tick
-    ddq_prev = np.zeros(robot.nq)
-    p0 = ref.position[0]
-    shaped = (p0, zero3, zero3)  # shaped TCP state at this tick
+    q_l, dq_l = q.tolist(), dq.tolist()
+    q_ref = setup.q_start.copy()  # joint reference at this tick (array: the QP's input)
+    q_ref_l, dq_ref_l = q_ref.tolist(), [0.0] * robot.nq
+    ddq_prev = [0.0] * robot.nq
+    p0 = ref.position[0].tolist()
+    shaped_l, shaped_vel_l, shaped_acc_l = p0, zero3, zero3  # shaped TCP state at this tick
+    shaped = np.array(shaped_l)
     phase, fault, hold_left = SETTLE, None, n_hold
     k_finish_max = n_ref + int(round(settings.finish_s / dt))
     wall0, cpu0 = time.perf_counter(), time.process_time()
@@ -405,21 +420,20 @@ def run_control_loop(setup: RunSetup, sim: PandaSim, controller: DiffIKControlle
             if phase != STOP:
                 try:
                     if phase == SETTLE:
-                        nxt = (p0, zero3, zero3)
-                    elif setup.unreachable_tick is not None and k + 1 >= setup.unreachable_tick:
+                        nxt_l, nxt_vel_l, nxt_acc_l = p0, zero3, zero3
+                    elif unreachable_tick is not None and k + 1 >= unreachable_tick:
                         raise Fault("unreachable", f"IK finds no configuration for the plan from "
                                      f"t = {setup.unreachable_at_s:.3f} s (plan time) on: stopping "
                                      "where it leaves the workspace", i)
                     else:
-                        s = shaper.step(k + 1)
-                        nxt, limited = (s.position, s.velocity, s.acceleration), s.limited
+                        nxt_l, nxt_vel_l, nxt_acc_l, limited = shaper.advance(k + 1)
                     # The command is held for one period, so the feedforward that lands exactly on
                     # the next shaped point is the secant velocity, and the target is this tick's.
-                    secant = (nxt[0] - shaped[0]) / dt
-                    rotation = None if setup.rotations is None else setup.rotations[kr]
-                    omega = (None if setup.omega is None or phase != TRACK
-                             else setup.omega[kr])
-                    res = controller.step(q_ref, shaped[0], secant, rotation, omega)
+                    secant = np.array([(b - a) / dt
+                                       for a, b in zip(shaped_l, nxt_l, strict=True)])
+                    rotation = None if rotations is None else rotations[kr]
+                    omega = None if omegas is None or phase != TRACK else omegas[kr]
+                    res = controller.step(q_ref, shaped, secant, rotation, omega)
                     qp_status, qp_us = QP_OK, res.solve_time_us
                     q_next, dq_next = res.q_next, res.dq
                 except (Fault, ShapingError, ControllerError) as exc:
@@ -429,63 +443,56 @@ def run_control_loop(setup: RunSetup, sim: PandaSim, controller: DiffIKControlle
                     phase = STOP
                     # Brake from where the arm is, not from where the reference wanted it.
                     brake.start(q, dq, ddq_prev)
-                    q_ref, dq_ref = q, dq
+                    q_ref_l, dq_ref_l = q_l, dq_l
             if phase == STOP:
-                nxt = (shaped[0], zero3, zero3)
+                nxt_l, nxt_vel_l, nxt_acc_l = shaped_l, zero3, zero3
                 q_next, dq_next, _ = brake.step()
             tick_us = 1e6 * (time.perf_counter() - t_tick)
+            dq_next_l = dq_next.tolist()
 
             # 3. computed torque on the joint reference, 4. one simulator step.
-            ddq_des = ((dq_next - dq_ref) / dt + settings.kp * (q_ref - q)
-                       + settings.kd * (dq_ref - dq))
-            tau_cmd = pin.rnea(model, data, q, dq, ddq_des)
-            tau = np.minimum(np.maximum(tau_cmd, tau_lo), tau_hi)
+            ddq_des = np.array([(a - b) / dt + kp * (c - e) + kd * (b - f) for a, b, c, e, f
+                                in zip(dq_next_l, dq_ref_l, q_ref_l, q_l, dq_l, strict=True)])
+            tau_cmd_l = pin.rnea(model, data, q, dq, ddq_des).tolist()
+            # Clipped as np.minimum(np.maximum(x, lo), hi) does, NaN included (it fails both
+            # tests and stays NaN); comparisons, not min()/max() calls, at a third of the cost.
+            tau_l = [lo if x < lo else hi if x > hi else x
+                     for x, lo, hi in zip(tau_cmd_l, tau_lo, tau_hi, strict=True)]
             try:
-                sim.step(tau)
+                sim.step(tau_l)
             except SimulationError as exc:
                 fault = Fault("simulation_error", str(exc), i)
                 break
             q_new, dq_new = sim.read()
-            ddq = (dq_new - dq) / dt
+            q_new_l, dq_new_l = q_new.tolist(), dq_new.tolist()
+            ddq_l = [(b - a) / dt for a, b in zip(dq_l, dq_new_l, strict=True)]
 
-            # 5. record the tick (state at the tick, the acceleration that followed it).
-            pin.forwardKinematics(model, data, q, dq, ddq)
-            placement = pin.updateFramePlacement(model, data, tcp)
-            tcp_pos = placement.translation
-            rec.t[i] = k * dt
-            rec.phase[i] = phase
-            rec.ref_pos[i] = p0 if k < 0 else ref.position[kr]
-            if phase == TRACK:
-                rec.ref_vel[i], rec.ref_acc[i] = ref.velocity[kr], ref.acceleration[kr]
-            rec.shaped_pos[i], rec.shaped_vel[i], rec.shaped_acc[i] = shaped
-            rec.tcp_pos[i] = tcp_pos
-            rec.tcp_vel[i] = pin.getFrameVelocity(model, data, tcp, pin.LOCAL_WORLD_ALIGNED).linear
-            rec.tcp_acc[i] = pin.getFrameClassicalAcceleration(model, data, tcp,
-                                                               pin.LOCAL_WORLD_ALIGNED).linear
-            tcp_rotation[i] = placement.rotation
-            rec.q[i], rec.dq[i], rec.ddq[i] = q, dq, ddq
-            rec.q_cmd[i], rec.dq_cmd[i] = q_ref, dq_next
-            rec.tau_cmd[i], rec.tau[i] = tau_cmd, tau
-            rec.qp_status[i], rec.qp_solve_us[i], rec.tick_us[i] = qp_status, qp_us, tick_us
-            err = tcp_pos - rec.ref_pos[i]
-            rec.tracking_error[i] = np.sqrt(err @ err)
-            rec.shaping_limited[i] = limited
+            # 5. record the tick (state at the tick, the acceleration that followed it) as one
+            # row. Only the TCP position is needed now (by the watchdog); its velocity,
+            # acceleration and orientation are only logged, and computed after the run.
+            pin.forwardKinematics(model, data, q)
+            tcp_l = pin.updateFramePlacement(model, data, tcp).translation.tolist()
+            rec.write_tick(i, [*shaped_l, *shaped_vel_l, *shaped_acc_l, *tcp_l, *q_l, *dq_l,
+                               *ddq_l, *q_ref_l, *dq_next_l, *tau_cmd_l, *tau_l, qp_us, tick_us])
+            rec.phase[i], rec.qp_status[i], rec.shaping_limited[i] = phase, qp_status, limited
             rec.n = i + 1
 
             # 6. faults seen in the new state, and the end of the run.
-            if not math.isfinite(q_new @ q_new + dq_new @ dq_new):  # one test for any NaN/inf
+            if not math.isfinite(sum(q_new_l) + sum(dq_new_l)):  # one test for any NaN/inf
                 # Nothing can be braked from a non-finite state; keep the log finite.
                 fault, rec.n = Fault("nan", f"non-finite joint state after tick {i}", i), i
                 break
             if phase != STOP:
-                detected = watchdog.check(tcp_pos, shaped[0], q_new, dq_new)
+                detected = watchdog.check(tcp_l, shaped_l, q_new_l, dq_new_l)
                 if detected is not None:
                     fault, phase = Fault(*detected, i), STOP
-                    brake.start(q_new, dq_new, ddq)
-                    q_next, dq_next = q_new, dq_new
-            shaped = nxt
-            q, dq, ddq_prev = q_new, dq_new, ddq
-            q_ref, dq_ref = q_next, dq_next
+                    brake.start(q_new, dq_new, ddq_l)
+                    q_next, dq_next_l = q_new, dq_new_l
+            shaped_l, shaped_vel_l, shaped_acc_l = nxt_l, nxt_vel_l, nxt_acc_l
+            if phase != STOP:
+                shaped = np.array(shaped_l)
+            q, dq, q_l, dq_l, ddq_prev = q_new, dq_new, q_new_l, dq_new_l, ddq_l
+            q_ref, q_ref_l, dq_ref_l = q_next, q_next.tolist(), dq_next_l
             if ((phase == STOP and brake.done)
                     or (phase == FINISH and (shaper.at_rest or k >= k_finish_max))):
                 hold_left -= 1
@@ -495,24 +502,51 @@ def run_control_loop(setup: RunSetup, sim: PandaSim, controller: DiffIKControlle
                 time.sleep(max(0.0, wall0 + (i + 1) * dt - time.perf_counter()))
     finally:
         # Also for a crashed run, so that its partial log is consistent.
-        _record_orientations(rec, tcp_rotation[: rec.n], setup, ref, n_settle)
+        _complete_record(rec, setup, n_settle)
+    # The timing includes the record's completion: it is part of the loop's cost.
     return fault, {"wall_s": time.perf_counter() - wall0, "cpu_s": time.process_time() - cpu0}
 
 
-def _record_orientations(rec: RunRecorder, rotations: np.ndarray, setup: RunSetup,
-                         ref: SampledPlan, n_settle: int) -> None:
-    """Executed TCP quaternions and their angle to the target orientation, for all ticks."""
-    if rec.n == 0:
+def _complete_record(rec: RunRecorder, setup: RunSetup, n_settle: int) -> None:
+    """Fill the fields that follow from the recorded ticks, after the run.
+
+    Time; the plan reference (each tick's reference tick, its velocity and acceleration while
+    tracking); the tracking error; the executed TCP velocity ``J q'``, acceleration
+    ``J q'' + J' q'`` and orientation from the recorded ``q``, ``q'``, ``q''``; the
+    orientation's quaternion and angle to the target. The kinematics take one Pinocchio pass
+    per tick (nothing batches them over configurations), but in a tight loop those calls were
+    measured at about half their cost inside the control loop, where the simulator, the QP and
+    ruckig run in between.
+    """
+    n = rec.n
+    if n == 0:
         return
+    ref, robot = setup.reference, setup.robot
+    k = np.arange(n) - n_settle  # reference tick (negative while settling)
+    rec.t[:n] = k * ref.dt
+    kr = np.clip(k, 0, ref.n_steps - 1)
+    rec.ref_pos[:n] = ref.position[kr]
+    track = rec.phase[:n] == TRACK
+    rec.ref_vel[:n][track] = ref.velocity[kr[track]]
+    rec.ref_acc[:n][track] = ref.acceleration[kr[track]]
+    rec.tracking_error[:n] = np.linalg.norm(rec.tcp_pos[:n] - rec.ref_pos[:n], axis=1)
+    model, data, tcp = robot.model, robot.data, robot.tcp_frame_id
+    world = pin.LOCAL_WORLD_ALIGNED
+    rotations = np.empty((n, 3, 3))
+    velocity, acceleration = rec.tcp_vel, rec.tcp_acc
+    for i, (q, dq, ddq) in enumerate(zip(rec.q[:n], rec.dq[:n], rec.ddq[:n], strict=True)):
+        pin.forwardKinematics(model, data, q, dq, ddq)
+        rotations[i] = pin.updateFramePlacement(model, data, tcp).rotation
+        velocity[i] = pin.getFrameVelocity(model, data, tcp, world).linear
+        acceleration[i] = pin.getFrameClassicalAcceleration(model, data, tcp, world).linear
     executed = Rotation.from_matrix(rotations)
     if setup.rotations is None:
         # Without a planned orientation the QP holds the starting one.
-        target = Rotation.from_matrix(setup.robot.fk(setup.q_start)[1])
+        target = Rotation.from_matrix(robot.fk(setup.q_start)[1])
     else:
-        ticks = np.clip(np.arange(rec.n) - n_settle, 0, ref.n_steps - 1)
-        target = Rotation.from_matrix(setup.rotations[ticks])
-    rec.tcp_quat[: rec.n] = executed.as_quat()
-    rec.orientation_error[: rec.n] = (target * executed.inv()).magnitude()
+        target = Rotation.from_matrix(setup.rotations[kr])
+    rec.tcp_quat[:n] = executed.as_quat()
+    rec.orientation_error[:n] = (target * executed.inv()).magnitude()
 
 
 class _Watchdog:
@@ -522,30 +556,39 @@ class _Watchdog:
         self.lim = lim
         self.max_error = max_tracking_error_m
         self.max_error_sq = max_tracking_error_m**2
-        self.inv_two_a = 0.5 / lim.a_max
-        self.lower = lim.q_min - _JOINT_LIMIT_TOL
-        self.upper = lim.q_max + _JOINT_LIMIT_TOL
+        # Per joint (1 / (2 a_max), lower, upper) as Python floats: the check loops over them.
+        self._joints = list(zip((0.5 / lim.a_max).tolist(),
+                                (lim.q_min - _JOINT_LIMIT_TOL).tolist(),
+                                (lim.q_max + _JOINT_LIMIT_TOL).tolist(), strict=True))
 
-    def check(self, tcp_pos: np.ndarray, shaped_pos: np.ndarray, q: np.ndarray,
-              dq: np.ndarray) -> tuple[str, str] | None:
+    def check(self, tcp_pos, shaped_pos, q, dq) -> tuple[str, str] | None:
         """``(kind, message)`` of a fault, or None.
 
         ``unreachable`` if the TCP is further than the threshold from the shaped reference;
         ``joint_limit`` if a joint cannot stop before its position limit even decelerating at
         its acceleration limit (it would stop at ``q + dq |dq| / (2 a_max)``).
+
+        Parameters
+        ----------
+        tcp_pos, shaped_pos : sequence of float, shape (3,)
+            Executed TCP and shaped reference positions (m); lists or arrays.
+        q, dq : sequence of float, shape (7,)
+            Joint positions (rad) and velocities (rad/s).
         """
-        e = tcp_pos - shaped_pos
-        if e @ e > self.max_error_sq:
-            return ("unreachable", f"tracking error {1e3 * np.sqrt(e @ e):.1f} mm exceeds "
+        (x, y, z), (xr, yr, zr) = tcp_pos, shaped_pos
+        ex, ey, ez = x - xr, y - yr, z - zr
+        error_sq = ex * ex + ey * ey + ez * ez
+        if error_sq > self.max_error_sq:
+            return ("unreachable", f"tracking error {1e3 * math.sqrt(error_sq):.1f} mm exceeds "
                     f"{1e3 * self.max_error:.1f} mm: the target is out of reach")
-        stop = q + dq * np.abs(dq) * self.inv_two_a
-        bad = (stop > self.upper) | (stop < self.lower)
-        if bad.any():
-            j = int(np.argmax(bad))
-            lim = self.lim
-            return ("joint_limit", f"joint {j + 1} at {q[j]:.4f} rad moving {dq[j]:.3f} rad/s "
-                    f"cannot stop within its limits [{lim.q_min[j]:.4f}, {lim.q_max[j]:.4f}] "
-                    "rad")
+        joints = zip(q, dq, self._joints, strict=True)
+        for j, (qj, vj, (inv_two_a, lower, upper)) in enumerate(joints):
+            stop = qj + vj * abs(vj) * inv_two_a
+            if stop > upper or stop < lower:
+                lim = self.lim
+                return ("joint_limit", f"joint {j + 1} at {qj:.4f} rad moving {vj:.3f} rad/s "
+                        f"cannot stop within its limits [{lim.q_min[j]:.4f}, "
+                        f"{lim.q_max[j]:.4f}] rad")
         return None
 
 

@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import uuid
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -81,6 +82,12 @@ FIELDS = (
     Field("shaping_limited", 0, "", "shaped reference differs from the plan", np.bool_),
 )
 _CATEGORIES = {"phase": PHASES, "qp_status": QP_STATUSES}
+# The float fields the loop measures at every tick, in the order of one row of
+# RunRecorder.write_tick; the others (time, plan reference, TCP velocity, acceleration and
+# orientation, tracking error) follow from these after the run, and the integer codes are set
+# one value at a time.
+TICK_FIELDS = ("shaped_pos", "shaped_vel", "shaped_acc", "tcp_pos", "q", "dq", "ddq", "q_cmd",
+               "dq_cmd", "tau_cmd", "tau", "qp_solve_us", "tick_us")
 
 
 class RunRecorder:
@@ -95,19 +102,60 @@ class RunRecorder:
     ----------
     arrays : dict of str to numpy.ndarray
         One array per :data:`FIELDS` entry, shape ``(capacity,)`` or ``(capacity, width)``;
-        also reachable as attributes (``recorder.q[i] = q``).
+        also reachable as attributes (``recorder.q[i] = q``). Those of :data:`TICK_FIELDS`
+        are column views of one row-major block, so that :meth:`write_tick` fills a tick's
+        row with one copy.
+    tick_width : int
+        Number of values in a :meth:`write_tick` row.
     n : int
         Rows filled so far (set by the loop).
     """
 
     def __init__(self, capacity: int) -> None:
         self.capacity = int(capacity)
+        by_name = {f.name: f for f in FIELDS}
+        self.tick_width = sum(max(by_name[name].width, 1) for name in TICK_FIELDS)
+        self._ticks = np.zeros((self.capacity, self.tick_width))
+        # One C call writes a whole row from Python floats: ~2 µs for the ~60 values of a tick,
+        # against ~1 µs per field for numpy row assignments.
+        self._row = struct.Struct(f"{self.tick_width}d")
         self.arrays = {}
+        column = 0
         for f in FIELDS:
-            shape = (self.capacity,) if f.width == 0 else (self.capacity, f.width)
-            self.arrays[f.name] = np.zeros(shape, dtype=f.dtype)
+            if f.name in TICK_FIELDS:
+                width = max(f.width, 1)
+                block = self._ticks[:, column:column + width]
+                self.arrays[f.name] = block if f.width else block[:, 0]
+                column += width
+            else:
+                shape = (self.capacity,) if f.width == 0 else (self.capacity, f.width)
+                self.arrays[f.name] = np.zeros(shape, dtype=f.dtype)
         self.__dict__.update(self.arrays)
         self.n = 0
+
+    def write_tick(self, i: int, values: Sequence[float]) -> None:
+        """Fill row ``i`` of all :data:`TICK_FIELDS` at once.
+
+        Parameters
+        ----------
+        i : int
+            Tick index, ``0 <= i < capacity``.
+        values : sequence of float, length ``tick_width``
+            The fields' values concatenated in :data:`TICK_FIELDS` order (3-vectors, 7-vectors,
+            then the two scalars).
+
+        Raises
+        ------
+        ValueError
+            If ``i`` is out of range or ``values`` has the wrong length.
+        """
+        if not 0 <= i < self.capacity:
+            raise ValueError(f"tick {i} outside the recorder's capacity {self.capacity}")
+        try:
+            self._row.pack_into(self._ticks, i * self._row.size, *values)
+        except struct.error as exc:
+            raise ValueError(f"a tick row has {self.tick_width} values, got {len(values)}"
+                             ) from exc
 
     def log(self) -> RunLog:
         """The filled rows as a :class:`RunLog` (views, no copy)."""
@@ -146,7 +194,7 @@ class RunLog:
                 codes = pa.array(data.astype(np.int32), pa.int32())
                 values = [pa.DictionaryArray.from_arrays(codes, labels)]
             elif f.width == 0:
-                values = [pa.array(data)]
+                values = [pa.array(np.ascontiguousarray(data))]
             else:
                 values = [pa.array(np.ascontiguousarray(data[:, j])) for j in range(f.width)]
             for col, arr in zip(f.columns(), values, strict=True):

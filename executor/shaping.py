@@ -43,6 +43,7 @@ _N_AXES = 3
 _DURATION_RTOL = 1e-9
 # Ticks between searches for a junction when none was found (each search is ~20 ruckig calls).
 _RETRY_TICKS = 50
+_RUCKIG_OK = (ruckig.Result.Working, ruckig.Result.Finished)
 
 
 @dataclass(frozen=True)
@@ -302,6 +303,17 @@ class CartesianShaper:
         ShapingError
             If ticks are skipped or ruckig rejects its input.
         """
+        position, velocity, acceleration, limited = self.advance(k)
+        return ShapedState(np.array(position), np.array(velocity), np.array(acceleration),
+                           limited)
+
+    def advance(self, k: int) -> tuple[list[float], list[float], list[float], bool]:
+        """:meth:`step` as plain lists ``(position, velocity, acceleration, limited)``.
+
+        For the control loop, which works on lists: ruckig hands them out, and the three
+        arrays of a :class:`ShapedState` (about 1 µs each) would only be converted back. The
+        lists are new at every call.
+        """
         if k != self._last_k + 1:
             raise ShapingError(f"shaper stepped to tick {k} after tick {self._last_k}; call "
                                "step(k) with consecutive k after reset()")
@@ -329,17 +341,16 @@ class CartesianShaper:
             self._locked = False
         return self._emit(limited=not self._locked)
 
-    def _emit(self, limited: bool, from_input: bool = False) -> ShapedState:
+    def _emit(self, limited: bool, from_input: bool = False
+              ) -> tuple[list[float], list[float], list[float], bool]:
+        self.n_limited += limited
         if from_input:
             src = self._inp
-            state = ShapedState(np.array(src.current_position), np.array(src.current_velocity),
-                                np.array(src.current_acceleration), limited)
-        else:
-            out = self._out
-            state = ShapedState(np.array(out.new_position), np.array(out.new_velocity),
-                                np.array(out.new_acceleration), limited)
-            out.pass_to_input(self._inp)
-        self.n_limited += int(limited)
+            return (src.current_position, src.current_velocity, src.current_acceleration,
+                    limited)
+        out = self._out
+        state = out.new_position, out.new_velocity, out.new_acceleration, limited
+        out.pass_to_input(self._inp)
         return state
 
     def _to_rest(self) -> None:
@@ -361,7 +372,7 @@ class CartesianShaper:
         except ruckig.RuckigError as exc:
             raise ShapingError(f"ruckig rejected the Cartesian reference at tick "
                                f"{self._last_k}: {exc}") from exc
-        if result not in (ruckig.Result.Working, ruckig.Result.Finished):
+        if result not in _RUCKIG_OK:
             raise ShapingError(f"ruckig failed at tick {self._last_k}: {result}")
         return result
 

@@ -16,10 +16,24 @@ Pinocchio model used for the torques:
 PyBullet has no joint-acceleration readout, so the loop takes it from velocity differences.
 Each simulator owns a private physics client (``physicsClientId`` on every call), so several
 can coexist in one process.
+
+Cost of a step (the closed loop runs one per control tick). With no scene object the arm can
+touch (self-collision is off in PyBullet by default), the URDF's collision meshes are not
+loaded at all: there is nothing to collide with, and their bounding boxes would still be
+updated every step (1-2 µs of a ~25 µs step, measured against filtering the collisions out).
+The constraint solver's settings were measured and left at PyBullet's defaults:
+``numSolverIterations`` 1, 10 or 50, ``enableConeFriction`` 0 or 1 and
+``solverResidualThreshold`` 1e-7 or 1e-3 change neither the step time (within 1 µs, the noise)
+nor the motion, because without contacts the solver only holds the fingers and, near a limit,
+the joints. The finger position motor is kept: leaving the fingers free saves 3-6 µs but lets
+the arm's accelerations slide them open (to their 4 cm limit), which the locked Pinocchio model
+does not have; pinning them by equal joint limits saves ~1.5 µs and holds them 100 times less
+tightly than the motor (1e-6 m against 1e-8 m under a shaken arm).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -152,6 +166,10 @@ class PandaSim:
         pb.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
         # Visual meshes are only parsed for the GUI: they cost most of the loading time.
         flags = pb.URDF_USE_INERTIA_FROM_FILE | (0 if gui else pb.URDF_IGNORE_VISUAL_SHAPES)
+        touchable = any(box.collision for box in boxes)
+        if not touchable:
+            # Nothing to touch: no collision shapes at all (see the module docstring).
+            flags |= pb.URDF_IGNORE_COLLISION_SHAPES
         try:
             self.body = pb.loadURDF(str(urdf_path), useFixedBase=True, flags=flags,
                                     physicsClientId=cid)
@@ -178,11 +196,6 @@ class PandaSim:
         pb.setJointMotorControlArray(self.body, self.finger_indices, pb.POSITION_CONTROL,
                                      targetPositions=[_FINGER_POSITION] * 2,
                                      forces=[_FINGER_FORCE] * 2, physicsClientId=cid)
-        if not any(box.collision for box in boxes):
-            # Nothing to touch (self-collision is off): skip the robot's collision detection,
-            # a sixth of the step's cost.
-            for link in range(-1, pb.getNumJoints(self.body, physicsClientId=cid)):
-                pb.setCollisionFilterGroupMask(self.body, link, 0, 0, physicsClientId=cid)
         for box in boxes:
             collision = (pb.createCollisionShape(pb.GEOM_BOX, halfExtents=box.half_extents,
                                                  physicsClientId=cid) if box.collision else -1)
@@ -191,6 +204,7 @@ class PandaSim:
             pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision,
                                baseVisualShapeIndex=visual, basePosition=box.position,
                                physicsClientId=cid)
+        self._n_joints = n
         self.n_steps = 0
 
     # -- state ----------------------------------------------------------------------------------
@@ -211,8 +225,10 @@ class PandaSim:
         ``N(0, std * rate)``, the order of what differencing noisy encoder readings gives.
         """
         states = pb.getJointStates(self.body, self.joint_indices, physicsClientId=self._cid)
-        q = np.array([s[0] for s in states])
-        dq = np.array([s[1] for s in states])
+        # One array for both (then two contiguous views): one conversion instead of two.
+        n = self._n_joints
+        both = np.array([s[0] for s in states] + [s[1] for s in states])
+        q, dq = both[:n], both[n:]
         if self.noise_std > 0:
             q += self._rng.normal(0.0, self.noise_std, q.shape)
             dq += self._rng.normal(0.0, self.noise_std / self.dt, dq.shape)
@@ -232,18 +248,28 @@ class PandaSim:
 
     # -- actuation ------------------------------------------------------------------------------
 
-    def step(self, torques: np.ndarray) -> None:
+    def step(self, torques: np.ndarray | Sequence[float]) -> None:
         """Apply joint torques (N m), shape ``(7,)``, for one time step and advance.
+
+        Parameters
+        ----------
+        torques : numpy.ndarray or list of float, shape (7,)
+            A list is passed to PyBullet as it is (the control loop computes one).
 
         Raises
         ------
         SimulationError
             If a torque is not finite (PyBullet would propagate it into the state).
         """
-        if not np.all(np.isfinite(torques)):
-            raise SimulationError(f"non-finite joint torques {torques} at step {self.n_steps}")
+        forces = torques.tolist() if isinstance(torques, np.ndarray) else list(torques)
+        # NaN or +-inf anywhere makes the sum non-finite (cheaper than np.isfinite on 7 values);
+        # only an overflowing sum of finite values needs the element-wise test.
+        if len(forces) != self._n_joints or not (math.isfinite(sum(forces))
+                                                 or all(map(math.isfinite, forces))):
+            raise SimulationError(f"need {self._n_joints} finite joint torques, got {forces} at "
+                                  f"step {self.n_steps}")
         pb.setJointMotorControlArray(self.body, self.joint_indices, pb.TORQUE_CONTROL,
-                                     forces=torques.tolist(), physicsClientId=self._cid)
+                                     forces=forces, physicsClientId=self._cid)
         pb.stepSimulation(physicsClientId=self._cid)
         self.n_steps += 1
 

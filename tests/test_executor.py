@@ -23,11 +23,11 @@ from controllers.diffik import DiffIKController
 from controllers.errors import QPInfeasibleError
 from controllers.panda import PandaModel
 from executor import cli
-from executor.errors import PlanError, SettingsError
+from executor.errors import PlanError, SettingsError, SimulationError
 from executor.loop import ExecutorSettings, execute
 from executor.plan import Plan, circle_plan, load_plan
 from executor.plots import PLOT_FILES
-from executor.runlog import FIELDS, mean_squared_acceleration
+from executor.runlog import FIELDS, TICK_FIELDS, RunRecorder, mean_squared_acceleration
 from executor.sim import PandaSim, SceneBox
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -104,6 +104,23 @@ def test_recorded_kinematics_agree_with_independent_computations(circle_run, rob
     np.testing.assert_allclose(log["tcp_acc"][track], fd_acc, atol=2e-3)
     # The joint acceleration is the velocity difference that followed the tick.
     np.testing.assert_allclose(log["ddq"][:-1], np.diff(log["dq"], axis=0) / dt, atol=1e-9)
+    # The TCP position (per tick) and velocity and acceleration (after the run) against the
+    # model's FK, J q' and J q'' + J' q' on their own at a few ticks.
+    for i in np.linspace(0, len(log) - 1, 7).astype(int):
+        q, dq, ddq = log["q"][i], log["dq"][i], log["ddq"][i]
+        np.testing.assert_allclose(log["tcp_pos"][i], robot.fk(q)[0], atol=1e-12)
+        np.testing.assert_allclose(log["tcp_vel"][i], robot.tcp_velocity(q, dq), atol=1e-12)
+        np.testing.assert_allclose(log["tcp_acc"][i], robot.tcp_acceleration(q, dq, ddq),
+                                   atol=1e-10)
+    # Time, plan reference and tracking error, filled after the run, tick by tick.
+    k = np.flatnonzero(log.phase_mask("track"))
+    np.testing.assert_allclose(log["t"][k], (k - k[0]) * dt, atol=1e-12)
+    np.testing.assert_array_equal(log["ref_pos"][k], result.reference.position)
+    np.testing.assert_array_equal(log["ref_acc"][k], result.reference.acceleration)
+    assert not log["ref_vel"][~log.phase_mask("track")].any()
+    np.testing.assert_allclose(log["tracking_error"],
+                               np.sqrt(((log["tcp_pos"] - log["ref_pos"]) ** 2).sum(1)),
+                               rtol=1e-12)
     # The applied torque is the computed torque clipped to the limits.
     lim = robot.limits
     np.testing.assert_array_equal(log["tau"], np.clip(log["tau_cmd"], -lim.tau_max,
@@ -147,6 +164,42 @@ def test_computed_torque_realizes_the_commanded_acceleration(robot):
             np.testing.assert_allclose(q1, q + sim.dt * dq1, atol=1e-12)
 
 
+def test_sim_step_takes_lists_and_rejects_bad_torques(robot):
+    with PandaSim(robot.urdf_path, robot.joint_names) as sim:
+        q, dq = robot.q_neutral, np.zeros(7)
+        ddq = np.linspace(-2.0, 2.0, 7)
+        tau = robot.inverse_dynamics(q, dq, ddq)
+        sim.reset(q)
+        sim.step(tau.tolist())
+        _, from_list = sim.read()
+        sim.reset(q)
+        sim.step(tau)
+        _, from_array = sim.read()
+        np.testing.assert_array_equal(from_list, from_array)
+        for bad in ([0.0] * 6, [0.0] * 6 + [np.nan], [np.inf] + [0.0] * 6):
+            with pytest.raises(SimulationError, match="finite joint torques"):
+                sim.step(bad)
+        assert sim.n_steps == 2
+
+
+def test_collision_shapes_only_when_something_can_be_touched(robot):
+    """Without a touchable box the arm has no collision shapes (nothing to detect); with one
+    it has them all, and the dynamics agree either way."""
+    box = {"half_extents": [0.05] * 3, "position": [0.0, 0.6, 0.05], "collision": True}
+    states = []
+    for scene in ((), [box]):
+        with PandaSim(robot.urdf_path, robot.joint_names, scene=scene) as sim:
+            shapes = [pb.getCollisionShapeData(sim.body, j, physicsClientId=sim._cid)
+                      for j in sim.joint_indices]
+            assert all(len(s) > 0 for s in shapes) == bool(scene)
+            assert any(len(s) > 0 for s in shapes) == bool(scene)
+            sim.reset(robot.q_neutral)
+            for _ in range(50):
+                sim.step(np.full(7, 0.5))
+            states.append(np.concatenate(sim.read()))
+    np.testing.assert_allclose(states[0], states[1], atol=1e-12)
+
+
 def test_watchdog_brakes_before_a_joint_limit(robot):
     lim = robot.limits
     dog = loop_module._Watchdog(lim, max_tracking_error_m=0.02)
@@ -164,6 +217,29 @@ def test_watchdog_brakes_before_a_joint_limit(robot):
     near[1] = lim.q_max[1] - 0.07
     assert dog.check(p, p, near, dq) is None
     assert dog.check(p, p, near, -dq) is None  # moving away from the limit
+
+
+def test_saturated_torques_are_clipped_like_numpy(robot):
+    """Stiff gains on noisy measurements ask for more than the wrist joints' 12 N m."""
+    settings = replace(QUICK, kp=9e4, kd=600.0, measurement_noise_std=2e-5, seed=3)
+    result = execute(_tiny_plan(), settings, robot=robot)
+    s, log, lim = result.summary, result.log, robot.limits
+    assert s["n_torque_saturated_ticks"] > 0 and s["torque_demand_peak_ratio"] > 1.0
+    np.testing.assert_array_equal(log["tau"], np.clip(log["tau_cmd"], -lim.tau_max,
+                                                      lim.tau_max))
+    assert s["limit_violations"]["torque"] == 0
+
+
+def test_watchdog_takes_lists_as_the_loop_passes_them(robot):
+    lim = robot.limits
+    dog = loop_module._Watchdog(lim, max_tracking_error_m=0.02)
+    q, dq = 0.5 * (lim.q_min + lim.q_max), np.zeros(7)
+    dq[3] = -2.0
+    q[3] = lim.q_min[3] + 0.9 * 4.0 / (2 * lim.a_max[3])  # 90 % of the braking distance left
+    p = [0.4, 0.0, 0.4]
+    for args in ((p, p, q, dq), (p, p, q.tolist(), dq.tolist())):
+        assert dog.check(*args)[0] == "joint_limit"
+    assert dog.check(p, [0.4, 0.0, 0.421], q.tolist(), [0.0] * 7)[0] == "unreachable"
 
 
 def test_oriented_plan_tracks_position_and_orientation(robot):
@@ -351,6 +427,35 @@ def test_run_folder_contents(circle_run):
     assert summary["status"] == "ok" and summary["complete"] is True
     saved = load_plan(out / "plan.csv")
     np.testing.assert_array_equal(saved.position, result.plan.position)
+
+
+def test_recorder_rows_fill_the_per_field_arrays(tmp_path):
+    rec = RunRecorder(4)
+    widths = {f.name: f.width for f in FIELDS}
+    assert rec.tick_width == sum(max(widths[name], 1) for name in TICK_FIELDS)
+    rng = np.random.default_rng(5)
+    rows = rng.normal(size=(2, rec.tick_width))
+    for i, row in enumerate(rows):
+        rec.write_tick(i, row.tolist())
+    rec.q[2] = np.arange(7.0)  # the per-field arrays stay writable views of the same rows
+    rec.n = 3
+    column = 0
+    for name in TICK_FIELDS:
+        width = max(widths[name], 1)
+        expected = rows[:, column:column + width]
+        np.testing.assert_array_equal(rec.arrays[name][:2], expected if widths[name]
+                                      else expected[:, 0])
+        column += width
+    np.testing.assert_array_equal(rec.log()["q"][2], np.arange(7.0))
+    path = tmp_path / "log.parquet"
+    pq.write_table(rec.log().to_table(), path)
+    frame = pd.read_parquet(path)
+    np.testing.assert_array_equal(frame["tick_us"], rec.tick_us[:3])
+    np.testing.assert_array_equal(frame[[f"dq_{j}" for j in range(1, 8)]], rec.dq[:3])
+    with pytest.raises(ValueError, match="values"):
+        rec.write_tick(3, [0.0] * (rec.tick_width - 1))
+    with pytest.raises(ValueError, match="capacity"):
+        rec.write_tick(4, rows[0].tolist())
 
 
 def test_crash_leaves_a_log_marked_incomplete(robot, tmp_path, monkeypatch):

@@ -144,6 +144,24 @@ def test_infeasible_reference_is_shaped_within_limits():
     _assert_within(limits, vel, acc, ref.dt)
 
 
+def test_advance_is_step_as_lists():
+    """The loop's list interface gives the same states as step, junction and rest included."""
+    plan = circle_plan(frequency_hz=1.0, turns=0.5, ease_s=0.05, rate_hz=RATE)
+    ref = plan.sample(RATE)
+    by_step, by_advance = CartesianShaper(ref, PANDA), CartesianShaper(ref, PANDA)
+    for k in range(1, ref.n_steps + 200):
+        s = by_step.step(k)
+        position, velocity, acceleration, limited = by_advance.advance(k)
+        assert all(type(x) is list for x in (position, velocity, acceleration))
+        np.testing.assert_array_equal(s.position, position)
+        np.testing.assert_array_equal(s.velocity, velocity)
+        np.testing.assert_array_equal(s.acceleration, acceleration)
+        assert s.limited == limited
+    assert by_step.n_junctions == by_advance.n_junctions == 1
+    assert by_step.n_limited == by_advance.n_limited > 0
+    assert by_step.at_rest and by_advance.at_rest
+
+
 def test_shaper_steps_in_order():
     ref = circle_plan(frequency_hz=1.0, turns=0.5, ease_s=0.2).sample(RATE)
     shaper = CartesianShaper(ref, PANDA)
