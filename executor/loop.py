@@ -688,6 +688,8 @@ def _summary(plan: Plan, settings: ExecutorSettings, setup: RunSetup | None, log
                  "duration_s": plan.duration, "oriented": plan.orientation is not None},
         "rate_hz": settings.rate_hz, "solver": settings.solver, "seed": settings.seed,
         "n_ticks": n,
+        # Everything needed to re-run or render the run (scene included).
+        "settings": settings.as_dict(),
     }
     if fault is not None:
         summary["fault"] = {"kind": fault.kind, "tick": int(fault.tick),

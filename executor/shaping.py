@@ -193,6 +193,31 @@ class ShapedState:
     limited: bool
 
 
+def _holdable_targets(velocity: np.ndarray, acceleration: np.ndarray, v_box: float,
+                      a_box: float, j_box: float) -> tuple[np.ndarray, np.ndarray]:
+    """Clip reference velocities and accelerations to target states ruckig accepts.
+
+    A target must lie in the box and be reachable and holdable under the jerk limit: ramping
+    the acceleration between 0 and ``a`` changes the velocity by ``a^2 / (2 j)``, before the
+    target (if ``a`` brakes) or after it (if ``a`` pushes on), so ``|v| + a^2 / (2 j)`` must
+    stay within ``v_box``; otherwise ruckig rejects the target ("will inevitably have reached a
+    velocity ... that will exceed its maximum"). Only references the limits bind on change.
+
+    Parameters
+    ----------
+    velocity, acceleration : numpy.ndarray, shape (n_steps, 3)
+        Reference velocities (m/s) and accelerations (m/s^2).
+    v_box, a_box, j_box : float
+        Per-axis limits (m/s, m/s^2, m/s^3).
+    """
+    # A hair inside the bounds: ruckig checks them with its own rounding.
+    v_in = v_box * (1.0 - 1e-9)
+    v = np.clip(velocity, -v_in, v_in)
+    a = np.clip(acceleration, -a_box, a_box)
+    cap = np.sqrt(2.0 * j_box * np.maximum(v_in - np.abs(v), 0.0)) * (1.0 - 1e-9)
+    return v, np.sign(a) * np.minimum(np.abs(a), cap)
+
+
 class CartesianShaper:
     """Online ruckig over the three TCP translations, one update per control tick.
 
@@ -248,11 +273,9 @@ class CartesianShaper:
         # Ruckig takes lists; converting once here saves most of the per-tick overhead. It also
         # refuses targets beyond its limits: such a reference is shaped (limited) anyway, and
         # clipping its velocity and acceleration only changes the junction planned to it.
-        self._targets = (
-            reference.position.tolist(),
-            np.clip(reference.velocity, -v_box, v_box).tolist(),
-            np.clip(reference.acceleration, -a_box, a_box).tolist(),
-        )
+        velocity, acceleration = _holdable_targets(reference.velocity, reference.acceleration,
+                                                   v_box, a_box, j_box)
+        self._targets = (reference.position.tolist(), velocity.tolist(), acceleration.tolist())
         for inp in (self._inp, self._probe):
             inp.max_velocity = [v_box] * _N_AXES
             inp.max_acceleration = [a_box] * _N_AXES

@@ -63,6 +63,8 @@ class SceneBox:
         Centre in the base frame (m).
     rgba : tuple of float
         Colour, each in [0, 1].
+    name : str
+        A label (a scenario's "table", "plate"); not used by the simulation.
     collision : bool
         Whether the arm can touch it. Off by default: scenario objects mark where a tool held at
         the TCP works (a plate to scoop from, a table to touch), and contact forces on the hand
@@ -73,10 +75,12 @@ class SceneBox:
     position: tuple[float, float, float]
     rgba: tuple[float, float, float, float] = (0.6, 0.6, 0.6, 1.0)
     collision: bool = False
+    name: str = ""
 
     @classmethod
     def from_dict(cls, spec: Mapping[str, object]) -> SceneBox:
-        """Build a box from ``{"half_extents", "position"[, "rgba"][, "collision"]}``.
+        """Build a box from a dict: ``half_extents`` and ``position``, optionally ``rgba``,
+        ``collision``, ``name`` and ``shape`` (only ``"box"``; scenarios' scenes pass as they are).
 
         Raises
         ------
@@ -86,12 +90,15 @@ class SceneBox:
         """
         if not isinstance(spec, Mapping):
             raise SettingsError(f"a scene object must be a dict, got {spec!r}")
-        unknown = set(spec) - {"half_extents", "position", "rgba", "collision"}
+        unknown = set(spec) - {"half_extents", "position", "rgba", "collision", "name", "shape"}
         missing = {"half_extents", "position"} - set(spec)
         if unknown or missing:
             raise SettingsError(f"scene box {dict(spec)}: missing keys {sorted(missing)}, "
                                 f"unknown keys {sorted(unknown)} (use half_extents, position, "
-                                "rgba, collision)")
+                                "rgba, collision, name, shape)")
+        if spec.get("shape", "box") != "box":
+            raise SettingsError(f"scene object {spec.get('name', '')!r}: only boxes are "
+                                f"supported, got shape {spec['shape']!r}")
         half = _finite_tuple(spec["half_extents"], 3, "half_extents")
         position = _finite_tuple(spec["position"], 3, "position")
         rgba = _finite_tuple(spec.get("rgba", cls.rgba), 4, "rgba")
@@ -102,7 +109,7 @@ class SceneBox:
         collision = spec.get("collision", False)
         if not isinstance(collision, bool):
             raise SettingsError(f"scene box collision must be true or false, got {collision!r}")
-        return cls(half, position, rgba, collision)
+        return cls(half, position, rgba, collision, str(spec.get("name", "")))
 
 
 class PandaSim:

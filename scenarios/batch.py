@@ -393,9 +393,8 @@ def _ray_cluster(address: str | None) -> Iterator[None]:
 def scene_boxes(scene: Sequence[Mapping | SceneBox]) -> tuple[SceneBox, ...]:
     """Scene objects as the executor's boxes, checked now rather than inside a run.
 
-    Accepts :class:`~executor.sim.SceneBox` instances, the executor's dicts
-    ``{"half_extents", "position", "rgba"}`` and the scenarios' (:meth:`Scenario.scene`), whose
-    extra ``"name"`` and ``"shape": "box"`` entries are dropped.
+    Accepts :class:`~executor.sim.SceneBox` instances and dicts as
+    :meth:`~executor.sim.SceneBox.from_dict` reads them (a scenario's :meth:`Scenario.scene`).
 
     Raises
     ------
@@ -407,17 +406,11 @@ def scene_boxes(scene: Sequence[Mapping | SceneBox]) -> tuple[SceneBox, ...]:
         if isinstance(spec, SceneBox):
             boxes.append(spec)
             continue
-        if not isinstance(spec, Mapping):
-            raise ScenarioInputError(f"a scene object must be a dict or SceneBox, got {spec!r}")
-        if spec.get("shape", "box") != "box":
-            raise ScenarioInputError(f"scene object {spec.get('name', '')!r}: only boxes are "
-                                     f"supported, got shape {spec['shape']!r}")
         try:
-            boxes.append(SceneBox.from_dict({k: v for k, v in spec.items()
-                                             if k not in ("name", "shape")}))
+            boxes.append(SceneBox.from_dict(spec))
         except ExecutorError as exc:
-            raise ScenarioInputError(f"bad scene object {spec.get('name', '')!r}: {exc}"
-                                     ) from exc
+            name = spec.get("name", "") if isinstance(spec, Mapping) else ""
+            raise ScenarioInputError(f"bad scene object {name!r}: {exc}") from exc
     return tuple(boxes)
 
 

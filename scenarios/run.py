@@ -130,10 +130,7 @@ def run_scenario(
         ctx = np.asarray(scenario.sample_context(rng), dtype=float)
     samples = model.sample(1, ctx, mode=mode, beta=beta, rng=rng)
     plan = plan_from_samples(samples.times, samples.positions[0])
-    scene = tuple(
-        {k: tuple(float(x) for x in box[k]) for k in ("half_extents", "position", "rgba")}
-        for box in scenario.scene(ctx)
-    )
+    scene = tuple(scenario.scene(ctx))
     base = settings or ExecutorSettings()
     settings = ExecutorSettings(**{**base.as_dict(), "scene": scene, "seed": seed,
                                    "plots": plots})

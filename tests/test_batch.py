@@ -244,5 +244,5 @@ def test_scene_boxes_accept_scenario_scenes_and_reject_the_rest():
         scene_boxes([{**scene[0], "shape": "sphere"}])
     with pytest.raises(ScenarioInputError, match="half_extents"):
         scene_boxes([{"name": "x", "half_extents": (0.1, -0.1, 0.1), "position": (0, 0, 0)}])
-    with pytest.raises(ScenarioInputError, match="dict or SceneBox"):
+    with pytest.raises(ScenarioInputError, match="must be a dict"):
         scene_boxes([(0.1, 0.1, 0.1)])

@@ -228,3 +228,34 @@ def test_resolve_joint_path_follows_the_plan_and_reports_where_it_fails(robot):
     cut = resolve_joint_path(far, robot, q0, hold)
     assert cut.unreachable_at is not None and 0.0 < cut.unreachable_at < 1.0
     assert cut.q.shape[0] == cut.t.size
+
+
+def test_binding_limits_without_time_scaling_are_shaped_not_refused():
+    """A plan faster than the limits, time scaling off: ruckig lags it instead of failing."""
+    from executor.loop import ExecutorSettings, execute
+    from executor.plan import circle_plan
+
+    plan = circle_plan(frequency_hz=1.0, turns=0.5, ease_s=0.2)
+    res = execute(plan, ExecutorSettings(time_scaling=False, cartesian_v_max=0.1,
+                                         plots=False))
+    assert res.status != "shaping_error", res.summary.get("message")
+    speed = np.linalg.norm(res.log["shaped_vel"], axis=1)
+    assert speed.max() <= 0.1 * (1 + 1e-6)
+    assert res.summary["shaper_limited_ticks"] > 0
+
+
+def test_holdable_targets_respect_the_velocity_reachable_under_jerk():
+    from executor.shaping import _holdable_targets
+
+    rng = np.random.default_rng(0)
+    v = rng.uniform(-0.2, 0.2, (500, 3))
+    a = rng.uniform(-3.0, 3.0, (500, 3))
+    vb, ab, jb = 0.1, 2.0, 20.0
+    vc, ac = _holdable_targets(v, a, vb, ab, jb)
+    assert np.all(np.abs(vc) <= vb) and np.all(np.abs(ac) <= ab)
+    # Velocity change while the acceleration ramps to or from zero at the jerk limit.
+    assert np.all(np.abs(vc) + ac**2 / (2 * jb) <= vb * (1 + 1e-9))
+    # Targets already holdable are untouched.
+    inside = (np.abs(v) <= vb) & (np.abs(a) <= ab) & (
+        np.abs(v) + a**2 / (2 * jb) <= vb * (1 - 1e-6))
+    np.testing.assert_array_equal(ac[inside], a[inside])
