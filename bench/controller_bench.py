@@ -4,7 +4,10 @@ One tick = input checks + kinematics + QP assembly + solve (the executor adds ru
 controllers track the same TCP circle from the ready pose at 1 kHz; ours and pink (FrameTask
 on the TCP + PostureTask, configuration and velocity limits, solver DAQP) run in alternating
 blocks so that machine noise hits both alike. Prints one JSON object; the target is a median
-ratio pink / ours >= 2.5 with DAQP.
+ratio pink / ours >= 2.5 with DAQP. That comparison, like the per-solver medians, runs our full
+solve path (``unconstrained_shortcut=False``: the solver is called every tick, as pink does);
+``ours_daqp_shortcut`` is the default controller, which skips the solver on ticks where no
+limit is active at the unconstrained optimum, in the same alternating blocks.
 
 Usage: ``python bench/controller_bench.py [--ticks N] [--rounds R]``
 """
@@ -36,9 +39,10 @@ def circle(p0: np.ndarray, t: float, radius: float = 0.1, freq: float = 0.5):
 
 
 class Ours:
-    def __init__(self, robot: PandaModel, solver: str) -> None:
+    def __init__(self, robot: PandaModel, solver: str, shortcut: bool = False) -> None:
         self.robot = robot
-        self.ctrl = DiffIKController(robot, IKSettings(solver=solver))
+        self.ctrl = DiffIKController(robot, IKSettings(solver=solver,
+                                                       unconstrained_shortcut=shortcut))
         self.q = robot.q_neutral.copy()
         self.ctrl.reset(self.q)
         self.p0 = robot.fk(self.q)[0]
@@ -133,13 +137,17 @@ def main() -> None:
 
     robot = PandaModel()
     ours = Ours(robot, "daqp")
+    fast = Ours(robot, "daqp", shortcut=True)
     pink_ctrl = Pink(robot, ours.ctrl.settings)
     for _ in range(50):  # warm-up: imports, caches, first allocations
         ours.tick()
+        fast.tick()
         pink_ctrl.tick()
-    t_ours, t_pink = [], []
+    fast.ctrl.n_steps = fast.ctrl.n_shortcut = 0
+    t_ours, t_fast, t_pink = [], [], []
     for _ in range(args.rounds):
         t_ours += [ours.tick() for _ in range(args.ticks)]
+        t_fast += [fast.tick() for _ in range(args.ticks)]
         t_pink += [pink_ctrl.tick() for _ in range(args.ticks)]
 
     per_solver = {"daqp": stats(t_ours)["median_us"]}
@@ -152,15 +160,20 @@ def main() -> None:
             other.tick()
         per_solver[solver] = stats([other.tick() for _ in range(n)])["median_us"]
 
-    s_ours, s_pink = stats(t_ours), stats(t_pink)
+    s_ours, s_fast, s_pink = stats(t_ours), stats(t_fast), stats(t_pink)
     overhead = qpsolvers_overhead(robot, args.ticks)
     ratio = s_pink["median_us"] / s_ours["median_us"]
     print(json.dumps({
         "bench": "controller_tick",
         "tick": "input checks + kinematics + QP assembly + solve, 7-DoF Panda, 1 kHz",
+        "solve_path": "ours_daqp and solver_median_us: solver every tick (shortcut off)",
         "ours_daqp": s_ours,
         "pink_daqp": s_pink,
         "speedup_vs_pink": ratio,
+        # The default controller: the solver is skipped where no limit is active.
+        "ours_daqp_shortcut": dict(s_fast, shortcut_fraction=fast.ctrl.n_shortcut
+                                   / fast.ctrl.n_steps),
+        "speedup_vs_pink_shortcut": s_pink["median_us"] / s_fast["median_us"],
         # For information: on a shared machine the p99 is dominated by preemption.
         "speedup_vs_pink_p99": s_pink["p99_us"] / s_ours["p99_us"],
         "target_speedup": TARGET_RATIO,

@@ -17,7 +17,14 @@ from controllers.limits import (
     braking_velocity,
 )
 from controllers.panda import Kinematics, PandaLimits, PandaModel, panda_urdf_path
-from controllers.qp import SUPPORTED_SOLVERS, QPWorkspace, build_qp, solve_ik, solve_problem
+from controllers.qp import (
+    SUPPORTED_SOLVERS,
+    QPWorkspace,
+    build_qp,
+    solve_ik,
+    solve_problem,
+    unconstrained_solution,
+)
 from controllers.tasks import DampingTask, FrameTask, PostureTask
 
 __all__ = [
@@ -47,4 +54,5 @@ __all__ = [
     "panda_urdf_path",
     "solve_ik",
     "solve_problem",
+    "unconstrained_solution",
 ]

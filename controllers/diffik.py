@@ -3,7 +3,9 @@
 Each :meth:`DiffIKController.step` computes the TCP kinematics once, assembles the QP of
 :mod:`controllers.qp` (frame task, posture task, singularity-aware damping; position limits with
 braking, velocity limits, acceleration limits w.r.t. the previous command) and returns the joint
-velocity command for the next period. OSQP and ProxQP are warm-started from the previous
+velocity command for the next period. When no limit is active at the unconstrained optimum
+(most periods while tracking) that optimum is the command and the solver is skipped
+(IKSettings.unconstrained_shortcut). OSQP and ProxQP are warm-started from the previous
 command; DAQP is not, because its warm start made it slower (see DiffIKController).
 """
 
@@ -32,6 +34,7 @@ from controllers.qp import (
     resolve_empty_bounds,
     solve_problem,
     solver_options,
+    unconstrained_solution,
 )
 from controllers.tasks import DampingTask, FrameTask, PostureTask
 
@@ -76,6 +79,16 @@ class IKSettings:
         0.9 the slack is 0.1 a_max dt per period.
     cartesian_velocity_limit : bool
         Also bound the TCP translation speed by Franka's 1.7 m/s (six inequality rows).
+    unconstrained_shortcut : bool
+        Skip the solver when no constraint is active. The QP is strictly convex (the posture
+        and damping terms add ``mu I``, ``mu > 0``, to ``J^T J``) with box bounds and
+        optional rows only, so when its unconstrained minimizer ``-H^-1 c`` (one Cholesky
+        solve) satisfies every bound and row exactly, it is the QP's optimum (KKT conditions
+        with zero multipliers), the very point the solver would return. While tracking, no
+        limit is active in most periods, and the solve is a few µs instead of a solver call;
+        otherwise the configured solver runs as without the shortcut. Only the default task
+        and limit lists use it (edited lists may lose the strict convexity); see
+        :attr:`DiffIKController.n_shortcut`.
     """
 
     solver: str = "daqp"
@@ -95,12 +108,16 @@ class IKSettings:
     solver_tolerance: float = 1e-9
     braking_fraction: float = 0.9
     cartesian_velocity_limit: bool = False
+    unconstrained_shortcut: bool = True
 
     def __post_init__(self) -> None:
         check_solver(self.solver)
+        if not isinstance(self.unconstrained_shortcut, bool):
+            raise InvalidConfigurationError("IKSettings.unconstrained_shortcut must be a bool, "
+                                            f"got {self.unconstrained_shortcut!r}")
         for f in fields(self):
             value = getattr(self, f.name)
-            if f.name in ("solver", "cartesian_velocity_limit"):
+            if f.name in ("solver", "cartesian_velocity_limit", "unconstrained_shortcut"):
                 continue
             if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
                 raise InvalidConfigurationError(f"IKSettings.{f.name} must be a finite number "
@@ -216,6 +233,15 @@ class DiffIKController:
     robot : PandaModel
     settings : IKSettings, optional
 
+    Attributes
+    ----------
+    n_steps : int
+        Commands computed since the last :meth:`reset`.
+    n_shortcut : int
+        How many of them were the unconstrained minimizer, the solver skipped because no
+        constraint was active (see ``IKSettings.unconstrained_shortcut``); the others were
+        solved by ``IKSettings.solver``.
+
     Notes
     -----
     Call :meth:`reset` before the first :meth:`step`: it sets the previous command used by the
@@ -276,6 +302,8 @@ class DiffIKController:
         # after a solve of the default QP, false after reset(q, dq) with an arbitrary dq.
         self._previous_in_box = self._solution_in_box = False
         self._joint_names = robot.joint_names
+        self._shortcut = s.unconstrained_shortcut
+        self.n_steps = self.n_shortcut = 0
 
     @property
     def previous_command(self) -> np.ndarray:
@@ -299,6 +327,7 @@ class DiffIKController:
         self._dq_prev2[...] = dq
         self._previous_in_box = False
         self._warm = None
+        self.n_steps = self.n_shortcut = 0
         self.posture_task.target[:] = q
         self._hold_rotation = self.robot.fk(q)[1]
 
@@ -356,9 +385,17 @@ class DiffIKController:
             problem = build_qp(kin, self.tasks, self.limits, self._dq_prev, dt,
                                row_limits=self.row_limits, workspace=self.workspace,
                                joint_names=self._joint_names)
-        # Solver and options are those of construction (the options depend on the solver).
-        dq = solve_problem(problem, self._solver, self._warm, self._options_tolerance,
-                           self._options)
+        # mu > 0 makes H positive definite, so an unconstrained minimizer within every bound
+        # is the QP's optimum (IKSettings.unconstrained_shortcut).
+        dq = (unconstrained_solution(problem) if fused and self._shortcut and self._mu > 0
+              else None)
+        if dq is None:
+            # Solver and options are those of construction (the options depend on the solver).
+            dq = solve_problem(problem, self._solver, self._warm, self._options_tolerance,
+                               self._options)
+        else:
+            self.n_shortcut += 1
+        self.n_steps += 1
         self._dq_prev2[...] = dq
         self._previous_in_box = fused and self._solution_in_box
         if self._use_warm_start:

@@ -23,6 +23,7 @@ from typing import Protocol
 
 import numpy as np
 import qpsolvers
+import scipy.linalg.lapack
 import scipy.sparse
 
 from controllers.errors import QPError, QPInfeasibleError, UnknownSolverError
@@ -34,6 +35,8 @@ SUPPORTED_SOLVERS = ("daqp", "osqp", "proxqp")
 # qpsolvers.solve_problem itself.
 _SOLVE_FUNCTION = qpsolvers.solvers.solve_function
 _SOLVE_DAQP = _SOLVE_FUNCTION.get("daqp")
+_dposv = scipy.linalg.lapack.dposv
+_le = operator.le
 
 
 class Task(Protocol):
@@ -344,6 +347,55 @@ def solve_problem(problem: qpsolvers.Problem, solver: str = "daqp",
         raise QPError(f"{solver} returned a command outside the joint bounds by "
                       f"{violation:.3g} rad/s")
     return clipped
+
+
+def unconstrained_solution(problem: qpsolvers.Problem) -> np.ndarray | None:
+    """The QP's optimum if no constraint is active at it, else None (then call a solver).
+
+    For a strictly convex QP (``P`` positive definite) the unconstrained minimizer
+    ``x* = -P^-1 q`` is unique. If it satisfies every bound ``lb <= x* <= ub`` and row
+    ``G x* <= h``, it is feasible and, with all multipliers zero, satisfies the KKT
+    conditions, so it IS the optimum: a solver would return the same point (an active-set
+    solver such as DAQP does exactly this solve, from an empty working set). The test has no
+    slack: a minimizer outside any bound by any amount, however small, is left to the
+    solver. ``x*`` comes from one LAPACK Cholesky solve (``dposv``) of the ``(n, n)``
+    system.
+
+    Parameters
+    ----------
+    problem : qpsolvers.Problem
+        Dense ``P`` (n, n), which the caller knows to be positive definite (e.g. it contains
+        ``mu I`` with ``mu > 0``: the controller's posture and damping terms), and ``q`` (n,);
+        ``lb``/``ub`` (n,) and ``G`` (m, n)/``h`` (m,) optional; no equality rows.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,), or None
+        ``x*`` (a new array), or None if it violates a bound or row, or if the Cholesky
+        factorization fails (``P`` not numerically positive definite) or gives non-finite
+        values.
+    """
+    if problem.A is not None:
+        return None
+    # P is symmetric: its transpose is a Fortran-ordered view of the same matrix, which
+    # spares f2py a reordering copy (it still copies, since P must survive for the solver).
+    _, x, info = _dposv(problem.P.T, problem.q)
+    if info != 0:
+        return None
+    np.negative(x, out=x)
+    xs = x.tolist()
+    if not math.isfinite(sum(xs)):
+        return None
+    # On 7 elements, Python comparisons over lists are cheaper than numpy reductions.
+    ub, lb = problem.ub, problem.lb
+    if ub is not None and not all(map(_le, xs, ub.tolist())):
+        return None
+    if lb is not None and not all(map(_le, lb.tolist(), xs)):
+        return None
+    G = problem.G
+    if G is not None and not all(map(_le, G.dot(x).tolist(), problem.h.tolist())):
+        return None
+    return x
 
 
 def _raise_not_solved(problem: qpsolvers.Problem, solver: str) -> None:

@@ -316,3 +316,72 @@ def test_rotation_check_tolerance(robot):
         ctrl.step(robot.q_neutral, p0, None, R0 @ np.diag([1.0, 1.0, -1.0]))
     # Lists are accepted as the rotation like arrays.
     ctrl.step(robot.q_neutral, p0, None, R0.tolist())
+
+
+def lockstep(robot, settings, n_steps, reference, dq0=None, atol=1e-9):
+    """Commands of the shortcut and full-solve controllers at the same measured states.
+
+    The state follows the shortcut controller; both get the same q and target every period.
+    """
+    on = DiffIKController(robot, dataclasses.replace(settings, unconstrained_shortcut=True))
+    off = DiffIKController(robot, dataclasses.replace(settings, unconstrained_shortcut=False))
+    q = robot.q_neutral.copy()
+    on.reset(q, dq0)
+    off.reset(q, dq0)
+    taken = []
+    for k in range(n_steps):
+        pos, vel = reference(k * settings.dt)
+        before = on.n_shortcut
+        a, b = on.step(q, pos, vel), off.step(q, pos, vel)
+        taken.append(on.n_shortcut > before)
+        np.testing.assert_allclose(a.dq, b.dq, rtol=0, atol=atol, err_msg=f"period {k}")
+        assert a.status == b.status == "ok"
+        q = a.q_next
+    assert on.n_steps == off.n_steps == n_steps and off.n_shortcut == 0
+    return on, np.array(taken)
+
+
+@pytest.mark.parametrize("solver", SUPPORTED_SOLVERS)
+def test_shortcut_equals_the_full_solve_along_a_fast_circle(robot, solver):
+    # The abrupt start (a 0.5 Hz circle reached in 20 ms) saturates acceleration bounds for
+    # ~0.2 s, then tracking leaves every bound inactive: both paths are exercised.
+    p0, _ = robot.fk(robot.q_neutral)
+    # The iterative solvers' commands stay ~1e-8 rad/s off the optimum on some periods (where
+    # a bound was just released) even at a 1e-11 tolerance, so they are compared at 1e-7;
+    # DAQP, an active-set method, at 1e-9. (tests/test_qp.py compares all three with the
+    # closed form at 1e-9 on single QPs.)
+    settings = IKSettings(solver=solver,
+                          solver_tolerance=1e-9 if solver == "daqp" else 1e-11)
+    on, taken = lockstep(robot, settings, 300,
+                         lambda t: smooth_circle(p0, t, freq=0.5, ramp=0.02),
+                         atol=1e-9 if solver == "daqp" else 1e-7)
+    assert 0 < on.n_shortcut < on.n_steps
+    assert on.n_shortcut == taken.sum()
+    assert taken[-20:].all()  # steady tracking: no bound active
+
+
+def test_shortcut_is_not_taken_while_a_bound_is_active(robot):
+    # Reset to a fast joint 1 with the target held: stopping takes many periods, during which
+    # the acceleration bound of joint 1 is active and the solver must run.
+    ctrl_dq = np.zeros(7)
+    ctrl_dq[0] = 1.0
+    p0, _ = robot.fk(robot.q_neutral)
+    on, taken = lockstep(robot, IKSettings(), 40, lambda t: (p0, np.zeros(3)), dq0=ctrl_dq)
+    assert not taken.any() and on.n_shortcut == 0
+    a_dt = robot.limits.a_max[0] * on.settings.dt
+    # Still braking after 40 periods, never faster than the acceleration bound.
+    assert 1.0 - 40 * a_dt - 1e-9 <= on.previous_command[0] < 1.0
+
+
+def test_shortcut_with_cartesian_velocity_rows(robot):
+    p0, _ = robot.fk(robot.q_neutral)
+    on, taken = lockstep(robot, IKSettings(cartesian_velocity_limit=True), 150,
+                         lambda t: smooth_circle(p0, t, freq=2.0, ramp=0.05))
+    assert 0 < on.n_shortcut < on.n_steps
+    on.reset(robot.q_neutral)
+    assert on.n_steps == on.n_shortcut == 0
+
+
+def test_shortcut_setting_must_be_a_bool():
+    with pytest.raises(InvalidConfigurationError, match="unconstrained_shortcut"):
+        IKSettings(unconstrained_shortcut=1)

@@ -23,6 +23,7 @@ from controllers import (
     build_qp,
     solve_ik,
     solve_problem,
+    unconstrained_solution,
 )
 
 DT = 1e-3
@@ -319,3 +320,111 @@ def test_unknown_solver_with_precomputed_options(robot):
     problem = build_qp(kin, tasks, franka_limits(robot), np.zeros(7), DT)
     with pytest.raises(UnknownSolverError, match="quadprog"):
         solve_problem(problem, "quadprog", options={})
+
+
+# Solver tolerance for the 1e-9 comparisons: at the default 1e-9, OSQP stops (unpolished, no
+# active set to polish) ~2e-9 rad/s from the optimum; its eps then becomes 1e-10.
+TIGHT = 1e-11
+
+
+def strictly_inside(v, problem):
+    inside = np.all(v > problem.lb) and np.all(v < problem.ub)
+    if problem.G is not None:
+        inside = inside and np.all(problem.G @ v < problem.h)
+    return bool(inside)
+
+
+def tracking_state(robot, rng, speed):
+    """A random configuration with a target near the TCP, moving at ``speed`` (m/s)."""
+    q = rng.uniform(robot.limits.q_min + 0.2, robot.limits.q_max - 0.2)
+    kin = robot.compute_kinematics(q)
+    target_p = kin.position + rng.normal(scale=1e-3, size=3)
+    target_R = pin.exp3(rng.normal(scale=1e-3, size=3)) @ kin.rotation
+    v_ref = rng.normal(size=3)
+    v_ref *= speed / np.linalg.norm(v_ref)
+    return kin, target_p, target_R, v_ref, rng.normal(scale=0.05, size=3)
+
+
+def test_unconstrained_solution_is_the_optimum_when_no_bound_is_active(robot):
+    # The previous command is put within a_max dt / 2 of the independent optimum (scipy lstsq
+    # on the stacked objective), so that no acceleration bound binds at it.
+    rng = np.random.default_rng(11)
+    lim = robot.limits
+    n_compared = 0
+    for _ in range(12):
+        kin, tp, tR, v_ref, w_ref = tracking_state(robot, rng, 0.2)
+        A, b = stacked_least_squares(kin, tp, tR, v_ref, w_ref)
+        ref = scipy.linalg.lstsq(A, b)[0]
+        if np.any(np.abs(ref) > 0.9 * lim.v_max):  # near a singularity: too fast
+            continue
+        dq_prev = ref + 0.5 * rng.uniform(-1, 1, size=7) * lim.a_max * DT
+        problem = build_qp(kin, make_tasks(kin, tp, tR, v_ref, w_ref), franka_limits(robot),
+                           dq_prev, DT)
+        if not strictly_inside(ref, problem):  # e.g. a joint braking at its position limit
+            assert unconstrained_solution(problem) is None
+            continue
+        n_compared += 1
+        x = unconstrained_solution(problem)
+        assert x is not None
+        np.testing.assert_allclose(x, ref, rtol=0, atol=1e-9)
+        for solver in SUPPORTED_SOLVERS:
+            np.testing.assert_allclose(x, solve_problem(problem, solver, tolerance=TIGHT),
+                                       rtol=0, atol=1e-9, err_msg=solver)
+    assert n_compared >= 8
+
+
+def test_unconstrained_solution_is_refused_when_a_bound_is_active(robot):
+    # Fast references and low acceleration bounds: the unconstrained minimizer leaves the box,
+    # and the solvers' optimum (checked against BVLS) has active bounds.
+    rng = np.random.default_rng(3)
+    n_refused = 0
+    for _ in range(8):
+        kin, tp, tR, v_ref, w_ref, dq_prev = random_state(robot, rng)
+        tasks = make_tasks(kin, tp, tR, 10 * v_ref, w_ref)
+        problem = build_qp(kin, tasks, franka_limits(robot, acc_scale=0.3), dq_prev, DT)
+        A, b = stacked_least_squares(kin, tp, tR, 10 * v_ref, w_ref)
+        free = scipy.linalg.lstsq(A, b)[0]
+        assert not strictly_inside(free, problem)
+        assert unconstrained_solution(problem) is None
+        ref = scipy.optimize.lsq_linear(A, b, bounds=(problem.lb, problem.ub), method="bvls",
+                                        tol=1e-14).x
+        assert np.any(np.isclose(ref, problem.lb) | np.isclose(ref, problem.ub))
+        n_refused += 1
+    assert n_refused == 8
+
+
+def test_unconstrained_solution_checks_the_rows(robot):
+    rng = np.random.default_rng(4)
+    rows = [CartesianVelocityLimit(robot.limits.cartesian_v_max)]
+    wide = [VelocityLimit(np.full(7, 1e3))]
+    ws = QPWorkspace(7, 6)
+    for speed, active in ((0.3, False), (3.0, True)):
+        kin, tp, tR, v_ref, w_ref = tracking_state(robot, rng, speed)
+        problem = build_qp(kin, make_tasks(kin, tp, tR, v_ref, w_ref), wide, np.zeros(7), DT,
+                           row_limits=rows, workspace=ws)
+        A, b = stacked_least_squares(kin, tp, tR, v_ref, w_ref)
+        free = scipy.linalg.lstsq(A, b)[0]
+        # Within the wide box either way: only the rows decide.
+        assert np.all(np.abs(free) < 1e3)
+        assert strictly_inside(free, problem) != active
+        x = unconstrained_solution(problem)
+        if active:
+            assert x is None
+            continue
+        np.testing.assert_allclose(x, free, rtol=0, atol=1e-9)
+        for solver in SUPPORTED_SOLVERS:
+            # With the rows, OSQP's iterate stays ~2e-9 rad/s off even at eps 1e-10 (its
+            # stopping test is on scaled residuals); the active-set and interior-point
+            # solvers reach the optimum.
+            atol = 1e-8 if solver == "osqp" else 1e-9
+            np.testing.assert_allclose(x, solve_problem(problem, solver, tolerance=TIGHT),
+                                       rtol=0, atol=atol, err_msg=solver)
+
+
+def test_unconstrained_solution_needs_a_positive_definite_hessian():
+    P = np.diag([1.0, 2.0, -1.0])
+    problem = __import__("qpsolvers").Problem(P, np.ones(3), lb=-np.full(3, 10.0),
+                                              ub=np.full(3, 10.0))
+    assert unconstrained_solution(problem) is None
+    problem.P = np.diag([1.0, 2.0, 4.0])
+    np.testing.assert_allclose(unconstrained_solution(problem), -np.ones(3) / [1, 2, 4])
