@@ -105,6 +105,7 @@ def summarize(planned: dict[str, dict], executed: dict[str, list[dict]] | None) 
             row |= {"executed_n": len(runs), "executed_ok": len(ok),
                     "executed_msa_mean": float(exe.mean()) if ok else float("nan"),
                     "executed_msa_std": float(exe.std()) if ok else float("nan"),
+                    # Same plans on both sides (the executed ones are the first K samples).
                     "executed_over_planned": float(np.mean(exe / pla)) if ok else float("nan"),
                     "tracking_rms_mm_mean": float(np.mean([s["tracking_rms_mm"] for s in ok]))
                     if ok else float("nan"),
@@ -119,14 +120,17 @@ def to_markdown(name: str, rows: list[dict], executed: bool) -> str:
     """The table as Markdown, the paper's figures beside it."""
     header = ["mode", "planned MSA (m²/s⁴)", "baseline / mode", "diversity (m)"]
     if executed:
-        header += ["executed MSA (m²/s⁴)", "tracking RMS (mm)", "ok runs"]
+        header += ["executed MSA (m²/s⁴)", "executed / planned", "tracking RMS (mm)",
+                   "max time scaling", "ok runs"]
     body = []
     for r in rows:
         line = [r["mode"], f"{r['planned_msa_mean']:.4g} ± {r['planned_msa_std']:.3g}",
                 r["baseline_over_mode"], r["diversity_m"]]
         if executed:
+            faults = f" ({', '.join(r['faults'])})" if r["faults"] else ""
             line += [f"{r['executed_msa_mean']:.4g} ± {r['executed_msa_std']:.3g}",
-                     r["tracking_rms_mm_mean"], f"{r['executed_ok']}/{r['executed_n']}"]
+                     r["executed_over_planned"], r["tracking_rms_mm_mean"],
+                     r["time_scaling_max"], f"{r['executed_ok']}/{r['executed_n']}{faults}"]
         body.append(line)
     paper = (f"Paper (Sect. 4): without writhe {PAPER['baseline'][0]} ± {PAPER['baseline'][1]}, "
              f"with writhe {PAPER['writhe'][0]} ± {PAPER['writhe'][1]} "
