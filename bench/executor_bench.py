@@ -42,8 +42,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import executor.loop as loop_module  # noqa: E402
 from controllers.diffik import DiffIKController  # noqa: E402
 from controllers.panda import PandaModel  # noqa: E402
-from executor.loop import ExecutorSettings, execute  # noqa: E402
+from executor.loop import execute  # noqa: E402
 from executor.plan import load_plan  # noqa: E402
+from executor.settings import ExecutorSettings  # noqa: E402
 from executor.shaping import CartesianShaper  # noqa: E402
 from executor.sim import PandaSim  # noqa: E402
 

@@ -6,6 +6,7 @@ made): :func:`load_plan` or :class:`Plan`, then :func:`execute`. ``python -m exe
 does the same from the command line.
 """
 
+from executor.brake import JointBrake
 from executor.errors import (
     ExecutorError,
     PlanError,
@@ -13,10 +14,14 @@ from executor.errors import (
     ShapingError,
     SimulationError,
 )
-from executor.loop import FAULTS, ExecutionResult, ExecutorSettings, execute
+from executor.faults import FAULTS
+from executor.limits import CartesianLimits
+from executor.loop import ExecutionResult, execute
 from executor.plan import Plan, SampledPlan, circle_plan, load_plan
 from executor.runlog import RunLog
-from executor.shaping import CartesianLimits, CartesianShaper, JointBrake, TimeScaling
+from executor.settings import ExecutorSettings
+from executor.shaping import CartesianShaper
+from executor.timescaling import TimeScaling
 
 __all__ = [
     "FAULTS",

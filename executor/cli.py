@@ -20,8 +20,9 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from executor.errors import ExecutorError
-from executor.loop import ExecutorSettings, execute
+from executor.loop import execute
 from executor.plan import load_plan
+from executor.settings import ExecutorSettings
 
 EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
 

@@ -1,4 +1,4 @@
-"""Run records: preallocated per-tick arrays, the summary metrics and the run folder on disk.
+"""Run records: preallocated per-tick arrays and the run folder on disk.
 
 A run folder holds ``log.parquet`` (one row per control tick, units in the schema metadata),
 ``summary.json``, ``plan.csv`` (the plan as given) and PNG plots. Every file is written to a
@@ -27,6 +27,9 @@ from executor.plan import Plan
 
 PHASES = ("settle", "track", "finish", "stop")
 QP_STATUSES = ("ok", "qp_infeasible", "qp_error", "not_run")
+# The integer codes recorded for them (indices into the tuples above).
+SETTLE, TRACK, FINISH, STOP = (PHASES.index(p) for p in ("settle", "track", "finish", "stop"))
+QP_OK, QP_INFEASIBLE, QP_FAILED, QP_NOT_RUN = range(len(QP_STATUSES))
 N_JOINTS = 7
 _XYZ = ("x", "y", "z")
 _XYZW = ("x", "y", "z", "w")
@@ -209,65 +212,6 @@ class RunLog:
     def to_frame(self) -> pd.DataFrame:
         """The log as a pandas DataFrame (the same columns as ``log.parquet``)."""
         return self.to_table().to_pandas()
-
-
-# -- metrics --------------------------------------------------------------------------------------
-
-
-def mean_squared_acceleration(acc: np.ndarray) -> float:
-    """MSA, the mean over time of ``||acc||^2`` (paper Sect. 4), in m^2/s^4.
-
-    Parameters
-    ----------
-    acc : numpy.ndarray, shape (n_steps, 3)
-        Accelerations on a uniform time grid (m/s^2).
-
-    Returns
-    -------
-    float
-        0 for an empty array.
-    """
-    if acc.shape[0] == 0:
-        return 0.0
-    return float(np.mean(np.sum(acc**2, axis=1)))
-
-
-def limit_violations(log: RunLog, limits, cartesian, rtol: float = 1e-5) -> dict[str, int]:
-    """Ticks at which an executed or shaped quantity exceeds its limit, per kind.
-
-    Joint positions, velocities, accelerations (executed) and applied torques are checked
-    against the robot's limits; the shaped reference's TCP velocity and acceleration norms
-    against the Cartesian ones (during settle, track and finish). ``rtol`` forgives rounding
-    and the relative disagreement between PyBullet's integration and Pinocchio's dynamics
-    (about 4e-6 when a joint is commanded exactly at its acceleration limit).
-
-    Parameters
-    ----------
-    log : RunLog
-    limits : controllers.panda.PandaLimits
-    cartesian : executor.shaping.CartesianLimits
-
-    Returns
-    -------
-    dict of str to int
-    """
-    k = 1.0 + rtol
-    q, dq, ddq, tau = log["q"], log["dq"], log["ddq"], log["tau"]
-    shaping = ~log.phase_mask("stop")
-
-    def count(mask: np.ndarray) -> int:
-        return int(np.count_nonzero(mask.any(axis=1) if mask.ndim == 2 else mask))
-
-    return {
-        "joint_position": count((q < limits.q_min - rtol) | (q > limits.q_max + rtol)),
-        "joint_velocity": count(np.abs(dq) > k * limits.v_max),
-        "joint_acceleration": count(np.abs(ddq) > k * limits.a_max),
-        "torque": count(np.abs(tau) > k * limits.tau_max),
-        "cartesian_velocity": count(
-            shaping & (np.linalg.norm(log["shaped_vel"], axis=1) > k * cartesian.v_max)),
-        "cartesian_acceleration": count(
-            shaping & (np.linalg.norm(log["shaped_acc"], axis=1) > k * cartesian.a_max)),
-    }
 
 
 # -- files ----------------------------------------------------------------------------------------

@@ -43,8 +43,9 @@ from tqdm.auto import tqdm
 
 from controllers.panda import PandaModel
 from executor.errors import ExecutorError, PlanError
-from executor.loop import ExecutorSettings, execute
+from executor.loop import execute
 from executor.plan import Plan, load_plan
+from executor.settings import ExecutorSettings
 from executor.sim import SceneBox
 from scenarios.errors import ScenarioInputError
 

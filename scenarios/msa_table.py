@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from executor.loop import ExecutorSettings
+from executor.settings import ExecutorSettings
 from model import WritheProMP, diversity, mean_squared_acceleration
 from scenarios.batch import run_batch
 from scenarios.experiment_io import markdown_table, pyplot, save_figure, write_json

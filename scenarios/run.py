@@ -18,8 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from executor.loop import ExecutionResult, ExecutorSettings, execute
+from executor.loop import ExecutionResult, execute
 from executor.plan import Plan
+from executor.settings import ExecutorSettings
 from model import ModelError, WritheProMP
 from model.writhe_sampling import MODES
 from scenarios.errors import ScenarioError, ScenarioInputError

@@ -19,8 +19,9 @@ import pytest
 import scenarios.batch as batch
 from controllers.panda import PandaModel
 from executor.errors import PlanError
-from executor.loop import ExecutorSettings, execute
+from executor.loop import execute
 from executor.plan import Plan, circle_plan
+from executor.settings import ExecutorSettings
 from scenarios.batch import (
     TIMING_KEYS,
     main,

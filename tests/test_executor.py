@@ -24,11 +24,14 @@ from controllers.errors import QPInfeasibleError
 from controllers.panda import PandaModel
 from executor import cli
 from executor.errors import PlanError, SettingsError, SimulationError
-from executor.loop import ExecutorSettings, execute
+from executor.faults import Watchdog
+from executor.loop import execute
 from executor.plan import Plan, circle_plan, load_plan
 from executor.plots import PLOT_FILES
-from executor.runlog import FIELDS, TICK_FIELDS, RunRecorder, mean_squared_acceleration
+from executor.runlog import FIELDS, TICK_FIELDS, RunRecorder
+from executor.settings import ExecutorSettings
 from executor.sim import PandaSim, SceneBox
+from executor.summary import mean_squared_acceleration
 
 ROOT = Path(__file__).resolve().parents[1]
 FAST = ExecutorSettings(settle_s=0.1, plots=False)
@@ -202,7 +205,7 @@ def test_collision_shapes_only_when_something_can_be_touched(robot):
 
 def test_watchdog_brakes_before_a_joint_limit(robot):
     lim = robot.limits
-    dog = loop_module._Watchdog(lim, max_tracking_error_m=0.02)
+    dog = Watchdog(lim, max_tracking_error_m=0.02)
     p = np.zeros(3)
     q = 0.5 * (lim.q_min + lim.q_max)
     assert dog.check(p, p, q, np.zeros(7)) is None
@@ -232,7 +235,7 @@ def test_saturated_torques_are_clipped_like_numpy(robot):
 
 def test_watchdog_takes_lists_as_the_loop_passes_them(robot):
     lim = robot.limits
-    dog = loop_module._Watchdog(lim, max_tracking_error_m=0.02)
+    dog = Watchdog(lim, max_tracking_error_m=0.02)
     q, dq = 0.5 * (lim.q_min + lim.q_max), np.zeros(7)
     dq[3] = -2.0
     q[3] = lim.q_min[3] + 0.9 * 4.0 / (2 * lim.a_max[3])  # 90 % of the braking distance left

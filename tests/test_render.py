@@ -12,8 +12,9 @@ import pytest
 from PIL import Image
 
 from controllers.panda import ARM_JOINT_NAMES, panda_urdf_path
-from executor.loop import ExecutorSettings, execute
+from executor.loop import execute
 from executor.plan import circle_plan
+from executor.settings import ExecutorSettings
 from scenarios.errors import ScenarioInputError
 from scenarios.render import (
     Camera,

@@ -15,7 +15,8 @@ from numpy.polynomial import Polynomial
 from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import make_interp_spline
 
-from scenarios.demos import Demos, as_generator, check_n_demos, load_demos, save_demos
+from scenarios.demo_files import load_demos, save_demos
+from scenarios.demos import Demos, as_generator, check_n_demos
 from scenarios.errors import DemoFileError, ScenarioError, ScenarioInputError
 from scenarios.handwriting import LASA_SHAPES, LASA_SOURCE, HandwritingScenario
 from scenarios.registry import SCENARIOS, Scenario, get_scenario, scenario_names

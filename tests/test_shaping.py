@@ -7,12 +7,12 @@ import pytest
 from scipy.interpolate import CubicSpline
 
 from controllers.panda import PandaModel
+from executor.brake import JointBrake
 from executor.errors import SettingsError, ShapingError
+from executor.limits import CartesianLimits
 from executor.plan import Plan, circle_plan
-from executor.shaping import (
-    CartesianLimits,
-    CartesianShaper,
-    JointBrake,
+from executor.shaping import CartesianShaper
+from executor.timescaling import (
     JointPath,
     cartesian_ratios,
     joint_ratios,
@@ -232,8 +232,9 @@ def test_resolve_joint_path_follows_the_plan_and_reports_where_it_fails(robot):
 
 def test_binding_limits_without_time_scaling_are_shaped_not_refused():
     """A plan faster than the limits, time scaling off: ruckig lags it instead of failing."""
-    from executor.loop import ExecutorSettings, execute
+    from executor.loop import execute
     from executor.plan import circle_plan
+    from executor.settings import ExecutorSettings
 
     plan = circle_plan(frequency_hz=1.0, turns=0.5, ease_s=0.2)
     res = execute(plan, ExecutorSettings(time_scaling=False, cartesian_v_max=0.1,

@@ -17,21 +17,19 @@ from PIL import Image
 
 from controllers.diffik import IKSettings
 from controllers.panda import PandaModel
-from executor.loop import ExecutorSettings, execute
+from executor.loop import execute
 from executor.plan import circle_plan, load_plan
+from executor.settings import ExecutorSettings
 from scenarios.errors import ScenarioInputError
-from scenarios.tune import (
+from scenarios.tune import main
+from scenarios.tune_space import SEARCH_SPACE, default_params, settings_from_params, tuning_settings
+from scenarios.tune_study import (
     OBJECTIVES,
-    SEARCH_SPACE,
-    default_params,
-    main,
     make_sampler,
     open_study,
     redacted,
-    settings_from_params,
     tell_summary,
     tune,
-    tuning_settings,
 )
 
 BASE = tuning_settings(seed=0, settle_s=0.1)
