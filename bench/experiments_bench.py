@@ -13,26 +13,17 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.timing import median_time  # noqa: E402
 from scenarios.msa_table import DEFAULT_BETAS, mode_list, msa_table  # noqa: E402
 from scenarios.registry import get_scenario  # noqa: E402
 from scenarios.reps_learning import Task, learn  # noqa: E402
 from scenarios.run import fit_scenario_model  # noqa: E402
-
-
-def _median(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def main() -> dict:
@@ -40,16 +31,16 @@ def main() -> dict:
     n_modes = len(mode_list(DEFAULT_BETAS))
     model, _ = fit_scenario_model(get_scenario("feeding"), np.random.default_rng(0))
     rng = np.random.default_rng(1)
-    t_table = _median(lambda: msa_table("feeding", samples=n, seed=0), repeats)
-    t_bare = _median(lambda: [model.promp_.sample(n, rng) for _ in range(n_modes)], repeats)
+    t_table = median_time(lambda: msa_table("feeding", samples=n, seed=0), repeats)
+    t_bare = median_time(lambda: [model.promp_.sample(n, rng) for _ in range(n_modes)], repeats)
 
     pos = model.promp_.mean_trajectory()[0]
     task = Task(model, pos[len(pos) // 2] + 0.03, 0.3)
     reps = {}
     for mode in ("baseline", "writhe-mean"):
-        reps[mode] = _median(lambda m=mode: learn(task, m, 0.5, 10, 20, 0.5,
+        reps[mode] = median_time(lambda m=mode: learn(task, m, 0.5, 10, 20, 0.5,
                                                    np.random.default_rng(2)), repeats)
-    t_reps_bare = _median(lambda: [model.promp_.sample(20, rng) for _ in range(11)], repeats)
+    t_reps_bare = median_time(lambda: [model.promp_.sample(20, rng) for _ in range(11)], repeats)
     result = {
         "msa_table": {"samples_per_mode": n, "modes": n_modes, "seconds": t_table,
                       "bare_sampling_seconds": t_bare, "ratio_to_bare": t_table / t_bare,

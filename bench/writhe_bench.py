@@ -25,21 +25,13 @@ from threadpoolctl import threadpool_limits
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from bench.timing import median_time  # noqa: E402
 from model.curvature import curvature_from_samples  # noqa: E402
 from model.partition import part_cost_table, partition_dp, partition_exhaustive  # noqa: E402
 from model.promp import ProMP  # noqa: E402
 from model.segments import fit_part_plane  # noqa: E402
 from model.writhe_promp import WritheProMP  # noqa: E402
 from scenarios.plot_model import two_curl_demos  # noqa: E402
-
-
-def _median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
 
 
 def _wavy_curve(n: int = 400):
@@ -65,8 +57,8 @@ def bench_partition(rng: np.random.Generator) -> dict:
             table = part_cost_table(m, cost)
         build = time.perf_counter() - t0
         dp, ex = partition_dp(table), partition_exhaustive(table)
-        t_dp = _median_time(lambda table=table: partition_dp(table), 21)
-        t_ex = _median_time(lambda table=table: partition_exhaustive(table), 3 if m == 16 else 5)
+        t_dp = median_time(lambda table=table: partition_dp(table), 21)
+        t_ex = median_time(lambda table=table: partition_exhaustive(table), 3 if m == 16 else 5)
         out[f"M={m}"] = {
             "dp_s": t_dp,
             "exhaustive_s": t_ex,
@@ -80,9 +72,9 @@ def bench_partition(rng: np.random.Generator) -> dict:
 
 def bench_model(rng: np.random.Generator) -> dict:
     demos, contexts = two_curl_demos(50, 200, rng=rng)
-    t_fit = _median_time(lambda: WritheProMP().fit(demos, contexts, rng=np.random.default_rng(0)),
+    t_fit = median_time(lambda: WritheProMP().fit(demos, contexts, rng=np.random.default_rng(0)),
                          5)
-    t_promp = _median_time(lambda: ProMP().fit(demos), 5)
+    t_promp = median_time(lambda: ProMP().fit(demos), 5)
     model = WritheProMP().fit(demos, contexts, rng=np.random.default_rng(0))
     ctx = contexts[0]
     w0 = model.writhe_distribution(ctx).mean
@@ -90,14 +82,14 @@ def bench_model(rng: np.random.Generator) -> dict:
     for mode, kw in (("baseline", {}), ("writhe", {}), ("writhe-mean", {}),
                      ("tempered", {"beta": 0.5}), ("conditioned", {"writhe": w0})):
         gen = np.random.default_rng(1)
-        sample_ms[mode] = 1e3 * _median_time(
+        sample_ms[mode] = 1e3 * median_time(
             lambda mode=mode, kw=kw, gen=gen: model.sample(1000, ctx, mode=mode, rng=gen, **kw), 7
         )
     promp = ProMP().fit(demos)
     gen = np.random.default_rng(2)
-    t_ps = 1e3 * _median_time(lambda: promp.sample(1000, gen), 7)
+    t_ps = 1e3 * median_time(lambda: promp.sample(1000, gen), 7)
     pos = model.sample(1000, ctx, mode="writhe", rng=gen).positions
-    t_wv = 1e3 * _median_time(lambda: model.writhe_vectors(pos), 5)
+    t_wv = 1e3 * median_time(lambda: model.writhe_vectors(pos), 5)
     return {
         "fit_s": t_fit,
         "promp_fit_s": t_promp,

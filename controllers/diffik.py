@@ -26,7 +26,7 @@ from controllers.limits import (
     ConfigurationLimit,
     VelocityLimit,
 )
-from controllers.panda import Kinematics, PandaModel
+from controllers.panda import Kinematics, PandaModel, as_finite_vector
 from controllers.qp import (
     QPWorkspace,
     build_qp,
@@ -184,21 +184,6 @@ def _ik_result(dq: np.ndarray, q_next: np.ndarray, solve_time_us: float,
 _FLOAT64 = np.dtype(np.float64)
 
 
-def _vector(x: object, n: int, name: str) -> np.ndarray:
-    # Identity of the (singleton) native float64 dtype is the cheap test; anything else, a
-    # byte-swapped float64 included, goes through asarray.
-    if not (type(x) is np.ndarray and x.dtype is _FLOAT64):
-        try:
-            x = np.asarray(x, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidConfigurationError(f"{name} must be numeric, got {x!r}") from exc
-    if x.shape != (n,):
-        raise InvalidConfigurationError(f"{name} must have shape ({n},), got {x.shape}")
-    # NaN or +-inf anywhere makes the sum non-finite; on a few elements a Python sum is several
-    # times cheaper than np.isfinite(x).all() (this runs every control period).
-    if not math.isfinite(sum(x.tolist())):
-        raise InvalidConfigurationError(f"{name} must be finite, got {x}")
-    return x
 
 
 def _rotation(R: object, name: str) -> np.ndarray:
@@ -322,8 +307,8 @@ class DiffIKController:
             Current joint velocity (rad/s), taken as the previous command; default zero.
         """
         n = self.robot.nq
-        q = _vector(q, n, "q").copy()
-        dq = np.zeros(n) if dq is None else _vector(dq, n, "dq").copy()
+        q = as_finite_vector(q, n, "q").copy()
+        dq = np.zeros(n) if dq is None else as_finite_vector(dq, n, "dq").copy()
         self._dq_prev2[...] = dq
         self._previous_in_box = False
         self._warm = None
@@ -367,14 +352,14 @@ class DiffIKController:
         if self._hold_rotation is None:
             raise InvalidConfigurationError("call reset(q) before step()")
         n = self.robot.nq
-        q = _vector(q, n, "q")
-        p_ref = _vector(target_position, 3, "target_position")
-        v_ref = None if target_velocity is None else _vector(target_velocity, 3,
+        q = as_finite_vector(q, n, "q")
+        p_ref = as_finite_vector(target_position, 3, "target_position")
+        v_ref = None if target_velocity is None else as_finite_vector(target_velocity, 3,
                                                              "target_velocity")
         R_ref = (self._hold_rotation if target_rotation is None
                  else _rotation(target_rotation, "target_rotation"))
         w_ref = (None if target_angular_velocity is None
-                 else _vector(target_angular_velocity, 3, "target_angular_velocity"))
+                 else as_finite_vector(target_angular_velocity, 3, "target_angular_velocity"))
         dt = self.settings.dt
         kin = self.robot.compute_kinematics(q, self._kin)
         self.frame_task.set_target(p_ref, R_ref, v_ref, w_ref)

@@ -9,6 +9,7 @@ inertia lumped into the hand, so the reduced model is the 7-DoF arm.
 from __future__ import annotations
 
 import importlib.metadata
+import math
 import pathlib
 import sysconfig
 from dataclasses import dataclass
@@ -35,6 +36,33 @@ FRANKA_TAU_MAX = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])  # N m
 # Module-level names for the 1 kHz path (saves attribute lookups on the pinocchio module).
 _frame_jacobian = pin.computeFrameJacobian
 _LOCAL_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
+
+
+_FLOAT64 = np.dtype(np.float64)
+
+
+def as_finite_vector(x: object, n: int, name: str) -> np.ndarray:
+    """Return ``x`` as a float64 array of shape ``(n,)``, all finite (cheap: runs at 1 kHz).
+
+    Raises
+    ------
+    InvalidConfigurationError
+        On a wrong shape, a non-numeric value, NaN or infinity.
+    """
+    # Identity of the (singleton) native float64 dtype is the cheap test; anything else, a
+    # byte-swapped float64 included, goes through asarray.
+    if not (type(x) is np.ndarray and x.dtype is _FLOAT64):
+        try:
+            x = np.asarray(x, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidConfigurationError(f"{name} must be numeric, got {x!r}") from exc
+    if x.shape != (n,):
+        raise InvalidConfigurationError(f"{name} must have shape ({n},), got {x.shape}")
+    # NaN or +-inf anywhere makes the sum non-finite; on a few elements a Python sum is several
+    # times cheaper than np.isfinite(x).all() (this runs every control period).
+    if not math.isfinite(sum(x.tolist())):
+        raise InvalidConfigurationError(f"{name} must be finite, got {x}")
+    return x
 
 
 def panda_urdf_path() -> pathlib.Path:
@@ -198,16 +226,7 @@ class PandaModel:
         InvalidConfigurationError
             On a wrong shape, a non-numeric value, NaN or infinity.
         """
-        size = self.nq if size is None else size
-        try:
-            arr = np.asarray(x, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidConfigurationError(f"{name} must be numeric, got {x!r}") from exc
-        if arr.shape != (size,):
-            raise InvalidConfigurationError(f"{name} must have shape ({size},), got {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise InvalidConfigurationError(f"{name} must be finite, got {arr}")
-        return arr
+        return as_finite_vector(x, self.nq if size is None else size, name)
 
     def check_rotation(self, rotation: np.ndarray, name: str = "rotation") -> np.ndarray:
         """Return ``rotation`` as a (3, 3) float array if it is a rotation matrix (tol 1e-6)."""
