@@ -1,6 +1,6 @@
 """Panda model (Pinocchio) and the differential-IK QP (qpsolvers); no simulator here."""
 
-from controllers.diffik import DiffIKController, IKResult, IKSettings
+from controllers.diffik import DiffIKController
 from controllers.errors import (
     ControllerError,
     InvalidConfigurationError,
@@ -9,6 +9,7 @@ from controllers.errors import (
     UnknownSolverError,
     UnreachableTargetError,
 )
+from controllers.kinematics import Kinematics
 from controllers.limits import (
     AccelerationLimit,
     CartesianVelocityLimit,
@@ -16,15 +17,12 @@ from controllers.limits import (
     VelocityLimit,
     braking_velocity,
 )
-from controllers.panda import Kinematics, PandaLimits, PandaModel, panda_urdf_path
-from controllers.qp import (
-    SUPPORTED_SOLVERS,
-    QPWorkspace,
-    build_qp,
-    solve_ik,
-    solve_problem,
-    unconstrained_solution,
-)
+from controllers.panda import PandaModel
+from controllers.panda_description import PandaLimits, panda_urdf_path
+from controllers.qp import QPWorkspace, build_qp, solve_ik
+from controllers.result import IKResult
+from controllers.settings import IKSettings
+from controllers.solvers import SUPPORTED_SOLVERS, solve_problem, unconstrained_solution
 from controllers.tasks import DampingTask, FrameTask, PostureTask
 
 __all__ = [

@@ -11,203 +11,27 @@ command; DAQP is not, because its warm start made it slower (see DiffIKControlle
 
 from __future__ import annotations
 
-import math
 import operator
 import time
-from dataclasses import dataclass, fields
 
 import numpy as np
 import qpsolvers
 
 from controllers.errors import InvalidConfigurationError
+from controllers.kinematics import Kinematics
 from controllers.limits import (
     AccelerationLimit,
     CartesianVelocityLimit,
     ConfigurationLimit,
     VelocityLimit,
 )
-from controllers.panda import Kinematics, PandaModel, as_finite_vector
-from controllers.qp import (
-    QPWorkspace,
-    build_qp,
-    check_solver,
-    resolve_empty_bounds,
-    solve_problem,
-    solver_options,
-    unconstrained_solution,
-)
+from controllers.panda import PandaModel
+from controllers.qp import QPWorkspace, build_qp, resolve_empty_bounds
+from controllers.result import IKResult, _ik_result
+from controllers.settings import IKSettings
+from controllers.solvers import solve_problem, solver_options, unconstrained_solution
 from controllers.tasks import DampingTask, FrameTask, PostureTask
-
-
-@dataclass
-class IKSettings:
-    """Configuration of :class:`DiffIKController`.
-
-    Attributes
-    ----------
-    solver : str
-        QP solver: "daqp", "osqp" or "proxqp".
-    position_gain, orientation_gain : float
-        Feedback gains on the TCP position and orientation errors (1/s); keep them below
-        ``1 / dt``.
-    position_deceleration, orientation_deceleration : float
-        Deceleration (m/s^2, rad/s^2) of the square-root feedback law that replaces the
-        proportional one for large errors (see :class:`~controllers.tasks.FrameTask`).
-    orientation_weight : float
-        Weight of the rotation rows relative to the translation rows (m^2/rad^2).
-    posture_weight : float
-        Weight of the posture task relative to the translation rows; the posture reference is
-        the configuration given to :meth:`DiffIKController.reset`.
-    posture_gain : float
-        Gain of the posture task (1/s).
-    damping : float
-        Base Levenberg–Marquardt damping (relative to the translation rows).
-    singular_damping : float
-        Extra damping reached at a singularity.
-    manipulability_threshold : float
-        Manipulability ``sqrt(det(J J^T))`` below which the extra damping grows.
-    dt : float
-        Control period (s).
-    velocity_scale, acceleration_scale : float
-        Fractions in (0, 1] of Franka's joint velocity and acceleration limits used as bounds.
-    solver_tolerance : float
-        Target accuracy of the command (rad/s), mapped to each solver's own settings.
-    braking_fraction : float
-        Fraction in (0, 1] of the acceleration bound assumed when braking toward a position
-        limit. Below 1 it leaves slack so that a measured configuration slightly ahead of the
-        commanded one (simulator tracking error) does not empty the bounds near a limit: with
-        0.9 the slack is 0.1 a_max dt per period.
-    cartesian_velocity_limit : bool
-        Also bound the TCP translation speed by Franka's 1.7 m/s (six inequality rows).
-    unconstrained_shortcut : bool
-        Skip the solver when no constraint is active. The QP is strictly convex (the posture
-        and damping terms add ``mu I``, ``mu > 0``, to ``J^T J``) with box bounds and
-        optional rows only, so when its unconstrained minimizer ``-H^-1 c`` (one Cholesky
-        solve) satisfies every bound and row exactly, it is the QP's optimum (KKT conditions
-        with zero multipliers), the very point the solver would return. While tracking, no
-        limit is active in most periods, and the solve is a few µs instead of a solver call;
-        otherwise the configured solver runs as without the shortcut. Only the default task
-        and limit lists use it (edited lists may lose the strict convexity); see
-        :attr:`DiffIKController.n_shortcut`.
-    """
-
-    solver: str = "daqp"
-    position_gain: float = 100.0
-    orientation_gain: float = 100.0
-    position_deceleration: float = 2.0
-    orientation_deceleration: float = 5.0
-    orientation_weight: float = 1.0
-    posture_weight: float = 1e-3
-    posture_gain: float = 1.0
-    damping: float = 1e-6
-    singular_damping: float = 1e-2
-    manipulability_threshold: float = 0.01
-    dt: float = 1e-3
-    velocity_scale: float = 1.0
-    acceleration_scale: float = 1.0
-    solver_tolerance: float = 1e-9
-    braking_fraction: float = 0.9
-    cartesian_velocity_limit: bool = False
-    unconstrained_shortcut: bool = True
-
-    def __post_init__(self) -> None:
-        check_solver(self.solver)
-        if not isinstance(self.unconstrained_shortcut, bool):
-            raise InvalidConfigurationError("IKSettings.unconstrained_shortcut must be a bool, "
-                                            f"got {self.unconstrained_shortcut!r}")
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name in ("solver", "cartesian_velocity_limit", "unconstrained_shortcut"):
-                continue
-            if not (isinstance(value, int | float) and np.isfinite(value) and value >= 0):
-                raise InvalidConfigurationError(f"IKSettings.{f.name} must be a finite number "
-                                                f">= 0, got {value!r}")
-        for name in ("dt", "solver_tolerance"):
-            if getattr(self, name) <= 0:
-                raise InvalidConfigurationError(f"IKSettings.{name} must be > 0")
-        for name in ("velocity_scale", "acceleration_scale", "braking_fraction"):
-            if not 0 < getattr(self, name) <= 1:
-                raise InvalidConfigurationError(f"IKSettings.{name} must be in (0, 1], got "
-                                                f"{getattr(self, name)}")
-        if max(self.position_gain, self.orientation_gain) * self.dt >= 1:
-            raise InvalidConfigurationError("feedback gains must stay below 1 / dt, else the "
-                                            "discrete loop overshoots")
-
-
-@dataclass(frozen=True)
-class IKResult:
-    """One control period's output.
-
-    Attributes
-    ----------
-    dq : numpy.ndarray, shape (7,)
-        Joint velocity command for the next period (rad/s).
-    q_next : numpy.ndarray, shape (7,)
-        ``q + dq dt`` (rad).
-    solve_time_us : float
-        Time spent in kinematics, QP assembly and solve (µs).
-    position_error : float
-        ``||target - fk(q)||`` before the step (m).
-    status : str
-        "ok".
-    """
-
-    dq: np.ndarray
-    q_next: np.ndarray
-    solve_time_us: float
-    position_error: float
-    status: str = "ok"
-
-
-_new_object = object.__new__
-
-
-def _ik_result(dq: np.ndarray, q_next: np.ndarray, solve_time_us: float,
-               position_error: float) -> IKResult:
-    """``IKResult(dq, q_next, solve_time_us, position_error)``, built for the 1 kHz loop.
-
-    A frozen dataclass's ``__init__`` sets every field through ``object.__setattr__``; that
-    measured ~3 µs per tick here, against ~0.7 µs for filling the instance dictionary, which
-    is all it does (no ``__post_init__``). The result is an ordinary, still frozen, IKResult
-    (tests/test_diffik.py compares the two).
-    """
-    result = _new_object(IKResult)
-    fields_ = result.__dict__
-    fields_["dq"] = dq
-    fields_["q_next"] = q_next
-    fields_["solve_time_us"] = solve_time_us
-    fields_["position_error"] = position_error
-    fields_["status"] = "ok"
-    return result
-
-
-_FLOAT64 = np.dtype(np.float64)
-
-
-
-
-def _rotation(R: object, name: str) -> np.ndarray:
-    if not (type(R) is np.ndarray and R.dtype is _FLOAT64):
-        try:
-            R = np.asarray(R, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidConfigurationError(f"{name} must be numeric, got {R!r}") from exc
-    if R.shape != (3, 3):
-        raise InvalidConfigurationError(f"{name} must be a finite (3, 3) rotation matrix")
-    # Nine Python floats: the checks below cost a few numpy calls' worth in total (this runs
-    # every control period when the orientation is tracked).
-    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-    if not math.isfinite(a + b + c + d + e + f + g + h + i):
-        raise InvalidConfigurationError(f"{name} must be a finite (3, 3) rotation matrix")
-    # max |R R^T - I| over the six distinct entries of the symmetric residual.
-    err = max(abs(a * a + b * b + c * c - 1.0), abs(d * d + e * e + f * f - 1.0),
-              abs(g * g + h * h + i * i - 1.0), abs(a * d + b * e + c * f),
-              abs(a * g + b * h + c * i), abs(d * g + e * h + f * i))
-    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) if err < 1e-6 else -1.0
-    if not det > 0:
-        raise InvalidConfigurationError(f"{name} is not a rotation matrix (|R R^T - I| = "
-                                        f"{err:.2g}, det {det:.3g})")
-    return R
+from controllers.validation import as_finite_vector, as_rotation_matrix
 
 
 class DiffIKController:
@@ -357,7 +181,7 @@ class DiffIKController:
         v_ref = None if target_velocity is None else as_finite_vector(target_velocity, 3,
                                                              "target_velocity")
         R_ref = (self._hold_rotation if target_rotation is None
-                 else _rotation(target_rotation, "target_rotation"))
+                 else as_rotation_matrix(target_rotation, "target_rotation"))
         w_ref = (None if target_angular_velocity is None
                  else as_finite_vector(target_angular_velocity, 3, "target_angular_velocity"))
         dt = self.settings.dt

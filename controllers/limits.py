@@ -13,7 +13,7 @@ import operator
 import numpy as np
 
 from controllers.errors import InvalidConfigurationError
-from controllers.panda import Kinematics
+from controllers.kinematics import Kinematics
 
 
 def _positive_vector(x: np.ndarray, name: str) -> np.ndarray:

@@ -1,153 +1,39 @@
-"""The Franka Panda arm as a Pinocchio model: URDF, TCP frame, limits and kinematics.
+"""The Franka Panda arm as a Pinocchio model: TCP kinematics, Jacobian, IK and dynamics.
 
 The URDF is example-robot-data's ``panda.urdf`` (the same file the simulator loads). It has nine
 joints, seven for the arm and two prismatic fingers; the fingers are locked at their neutral
 (closed, 0 m) position with :func:`pinocchio.buildReducedModel`, which keeps their mass and
 inertia lumped into the hand, so the reduced model is the 7-DoF arm.
+
+The URDF's location, the joint names and Franka's published limits are in
+:mod:`controllers.panda_description`.
 """
 
 from __future__ import annotations
 
-import importlib.metadata
-import math
 import pathlib
-import sysconfig
-from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
 
 from controllers.errors import InvalidConfigurationError, UnreachableTargetError
-
-_URDF_RELATIVE = pathlib.Path(
-    "cmeel.prefix", "share", "example-robot-data", "robots", "panda_description", "urdf",
-    "panda.urdf",
+from controllers.kinematics import Kinematics
+from controllers.panda_description import (
+    ARM_JOINT_NAMES,
+    FINGER_JOINT_NAMES,
+    FRANKA_A_MAX,
+    FRANKA_J_MAX,
+    FRANKA_TAU_MAX,
+    FRANKA_V_MAX,
+    PandaLimits,
+    panda_urdf_path,
 )
-ARM_JOINT_NAMES = [f"panda_joint{i}" for i in range(1, 8)]
-FINGER_JOINT_NAMES = ["panda_finger_joint1", "panda_finger_joint2"]
-
-# Franka's published joint limits (Franka Control Interface documentation), per joint 1..7.
-FRANKA_V_MAX = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])  # rad/s
-FRANKA_A_MAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])  # rad/s^2
-FRANKA_J_MAX = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])  # rad/s^3
-FRANKA_TAU_MAX = np.array([87.0, 87.0, 87.0, 87.0, 12.0, 12.0, 12.0])  # N m
+from controllers.validation import as_finite_vector
 
 # Module-level names for the 1 kHz path (saves attribute lookups on the pinocchio module).
 _frame_jacobian = pin.computeFrameJacobian
 _LOCAL_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
-
-
-_FLOAT64 = np.dtype(np.float64)
-
-
-def as_finite_vector(x: object, n: int, name: str) -> np.ndarray:
-    """Return ``x`` as a float64 array of shape ``(n,)``, all finite (cheap: runs at 1 kHz).
-
-    Raises
-    ------
-    InvalidConfigurationError
-        On a wrong shape, a non-numeric value, NaN or infinity.
-    """
-    # Identity of the (singleton) native float64 dtype is the cheap test; anything else, a
-    # byte-swapped float64 included, goes through asarray.
-    if not (type(x) is np.ndarray and x.dtype is _FLOAT64):
-        try:
-            x = np.asarray(x, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidConfigurationError(f"{name} must be numeric, got {x!r}") from exc
-    if x.shape != (n,):
-        raise InvalidConfigurationError(f"{name} must have shape ({n},), got {x.shape}")
-    # NaN or +-inf anywhere makes the sum non-finite; on a few elements a Python sum is several
-    # times cheaper than np.isfinite(x).all() (this runs every control period).
-    if not math.isfinite(sum(x.tolist())):
-        raise InvalidConfigurationError(f"{name} must be finite, got {x}")
-    return x
-
-
-def panda_urdf_path() -> pathlib.Path:
-    """Locate example-robot-data's ``panda.urdf``.
-
-    The 6.x wheel ships no Python loader, so the file is looked up first among the files the
-    ``example-robot-data`` distribution installed, then under the interpreter's site-packages.
-
-    Returns
-    -------
-    pathlib.Path
-        Absolute path of ``panda_description/urdf/panda.urdf``.
-
-    Raises
-    ------
-    InvalidConfigurationError
-        If example-robot-data is not installed or the file is missing.
-    """
-    candidates: list[pathlib.Path] = []
-    try:
-        dist = importlib.metadata.distribution("example-robot-data")
-        for f in dist.files or ():
-            if pathlib.PurePosixPath(str(f)).parts[-4:] == _URDF_RELATIVE.parts[-4:]:
-                candidates.append(pathlib.Path(str(dist.locate_file(f))))
-    except importlib.metadata.PackageNotFoundError:
-        pass
-    for key in ("purelib", "platlib"):
-        candidates.append(pathlib.Path(sysconfig.get_paths()[key]) / _URDF_RELATIVE)
-    for path in candidates:
-        if path.is_file():
-            return path.resolve()
-    raise InvalidConfigurationError(
-        "panda.urdf not found: install example-robot-data (pip install example-robot-data) or "
-        "pass urdf_path= explicitly"
-    )
-
-
-@dataclass(frozen=True)
-class PandaLimits:
-    """Joint and Cartesian limits of the Panda.
-
-    Attributes
-    ----------
-    q_min, q_max : numpy.ndarray, shape (7,)
-        Joint position limits (rad), read from the URDF.
-    v_max, a_max, j_max : numpy.ndarray, shape (7,)
-        Franka's published joint velocity (rad/s), acceleration (rad/s^2) and jerk (rad/s^3)
-        limits.
-    tau_max : numpy.ndarray, shape (7,)
-        Joint torque limits (N m).
-    cartesian_v_max, cartesian_a_max, cartesian_j_max : float
-        TCP translation limits (m/s, m/s^2, m/s^3).
-    """
-
-    q_min: np.ndarray
-    q_max: np.ndarray
-    v_max: np.ndarray
-    a_max: np.ndarray
-    j_max: np.ndarray
-    tau_max: np.ndarray
-    cartesian_v_max: float = 1.7
-    cartesian_a_max: float = 13.0
-    cartesian_j_max: float = 6500.0
-
-
-@dataclass
-class Kinematics:
-    """TCP pose and Jacobian at one configuration (buffers reused from tick to tick).
-
-    Attributes
-    ----------
-    q : numpy.ndarray, shape (7,)
-        Joint configuration (rad).
-    position : numpy.ndarray, shape (3,)
-        TCP position in the base frame (m).
-    rotation : numpy.ndarray, shape (3, 3)
-        TCP orientation in the base frame.
-    jacobian : numpy.ndarray, shape (6, 7)
-        TCP Jacobian, LOCAL_WORLD_ALIGNED: rows ``[v (m/s); omega (rad/s)]`` per rad/s.
-    """
-
-    q: np.ndarray
-    position: np.ndarray
-    rotation: np.ndarray
-    jacobian: np.ndarray
 
 
 class PandaModel:

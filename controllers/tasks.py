@@ -15,7 +15,7 @@ import pinocchio as pin
 import scipy.linalg.lapack
 
 from controllers.errors import InvalidConfigurationError
-from controllers.panda import Kinematics
+from controllers.kinematics import Kinematics
 
 _dpotrf = scipy.linalg.lapack.dpotrf
 _log3 = pin.log3

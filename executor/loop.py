@@ -40,9 +40,10 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from controllers.diffik import DiffIKController, IKSettings
+from controllers.diffik import DiffIKController
 from controllers.errors import ControllerError
 from controllers.panda import PandaModel
+from controllers.settings import IKSettings
 from executor.brake import JointBrake
 from executor.errors import PlanError, SettingsError, ShapingError, SimulationError
 from executor.faults import Fault, Watchdog, as_fault

@@ -12,7 +12,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from controllers.panda import PandaLimits
+from controllers.panda_description import PandaLimits
 from executor.runlog import PHASES, RunLog, atomic_path
 
 PLOT_FILES = ("path3d.png", "tracking_error.png", "acceleration.png")

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from controllers.diffik import IKSettings
+from controllers.settings import IKSettings
 from executor.errors import SettingsError
 from executor.sim import SceneBox
 

@@ -20,25 +20,23 @@ exception's message: neither stops the batch.
 
 ``python -m scenarios.batch PLAN_FILES... --jobs 2 --backend joblib --out DIR`` writes one run
 folder per plan and ``DIR/batch.parquet`` and ``DIR/batch.csv``, one row per plan.
+
+The backends' runners are in :mod:`scenarios.batch_backends`, the summary tables in
+:mod:`scenarios.batch_tables` and the reading of ``--scene`` files in :mod:`scenarios.scene_io`.
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import functools
-import importlib
-import json
 import logging
 import os
 import sys
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-import pandas as pd
 from tqdm.auto import tqdm
 
 from controllers.panda import PandaModel
@@ -46,18 +44,23 @@ from executor.errors import ExecutorError, PlanError
 from executor.loop import execute
 from executor.plan import Plan, load_plan
 from executor.settings import ExecutorSettings
-from executor.sim import SceneBox
+from scenarios.batch_backends import CRASHED, _Item, _ray_cluster, _run_joblib, _run_ray
+from scenarios.batch_tables import (
+    TIMING_KEYS,
+    summaries_frame,
+    without_timing,
+    write_batch_table,
+)
 from scenarios.errors import ScenarioInputError
+from scenarios.scene_io import _read_scene, scene_boxes
+
+# Public names, with those of the split-off modules that callers import from here.
+__all__ = ["BACKENDS", "CRASHED", "EXIT_BAD_INPUT", "EXIT_FAULT", "EXIT_OK", "TIMING_KEYS",
+           "build_parser", "check_jobs", "main", "run_batch", "scene_boxes", "spawned_seed",
+           "summaries_frame", "without_timing", "write_batch_table"]
 
 BACKENDS = ("joblib", "ray", "serial")
-# Summary entries measured on the wall clock or the process clock: they vary from run to run.
-TIMING_KEYS = ("tick_us_median", "tick_us_p99", "qp_solve_us_median", "wall_time_s",
-               "real_time_factor", "cpu_time_s", "real_time_factor_cpu")
-CRASHED = "crashed"
 EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
-
-# One work item: (index in the batch, plan, settings, run folder or None).
-_Item = tuple[int, Plan, ExecutorSettings, str | None]
 
 
 def run_batch(plans: Sequence[Plan | str | Path],
@@ -146,51 +149,6 @@ def spawned_seed(seed: int, index: int) -> int:
     return int(child.generate_state(1, dtype=np.uint32)[0])
 
 
-def without_timing(summary: dict) -> dict:
-    """The summary without the entries of :data:`TIMING_KEYS` (what must be reproducible)."""
-    return {k: v for k, v in summary.items() if k not in TIMING_KEYS}
-
-
-def summaries_frame(summaries: Sequence[dict]) -> pd.DataFrame:
-    """One row per summary, nested entries flattened to ``"fault.kind"``, ``"plan.source"``...
-
-    Parameters
-    ----------
-    summaries : sequence of dict
-        As returned by :func:`run_batch`.
-
-    Returns
-    -------
-    pandas.DataFrame
-        ``batch_index`` first, then ``status`` and the other entries in the summaries' order.
-    """
-    frame = pd.json_normalize(list(summaries), sep=".")
-    first = [c for c in ("batch_index", "status") if c in frame.columns]
-    return frame[first + [c for c in frame.columns if c not in first]]
-
-
-def write_batch_table(summaries: Sequence[dict], out_dir: str | Path) -> tuple[Path, Path]:
-    """Write ``batch.parquet`` and ``batch.csv`` (see :func:`summaries_frame`) into ``out_dir``.
-
-    Returns
-    -------
-    tuple of pathlib.Path
-        The parquet and CSV files.
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    frame = summaries_frame(summaries)
-    # Columns of mixed content (None where a run never started) are stored as text, not as a
-    # type pyarrow would have to guess.
-    mixed = [c for c in frame.columns if frame[c].dtype == object
-             and frame[c].map(lambda v: isinstance(v, list | dict)).any()]
-    frame[mixed] = frame[mixed].map(json.dumps)
-    parquet, csv = out / "batch.parquet", out / "batch.csv"
-    frame.to_parquet(parquet, index=False)
-    frame.to_csv(csv, index=False)
-    return parquet, csv
-
-
 # -- execution --------------------------------------------------------------------------------
 
 
@@ -217,65 +175,6 @@ def _run_item(item: _Item) -> tuple[int, dict]:
     summary["batch_index"] = index
     summary["run_dir"] = run_dir
     return index, summary
-
-
-def _worker_function() -> Any:
-    """:func:`_run_item` of the importable module, also when this file runs as ``__main__``
-    (worker processes can import ``scenarios.batch``, not the launcher's ``__main__``)."""
-    return importlib.import_module("scenarios.batch")._run_item
-
-
-def _run_joblib(items: list[_Item], jobs: int) -> Iterator[tuple[int, dict]]:
-    from joblib import Parallel, delayed
-
-    # Unordered: the progress bar advances as runs finish; the index puts them back in order.
-    parallel = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-    run = _worker_function()
-    return parallel(delayed(run)(item) for item in items)
-
-
-def _run_ray(items: list[_Item], jobs: int) -> Iterator[tuple[int, dict]]:
-    ray = _import_ray()
-    started = not ray.is_initialized()
-    if started:
-        ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
-    try:
-        remote = ray.remote(num_cpus=1)(_worker_function())
-        pending: dict[Any, _Item] = {}
-        queue = list(items)
-        while queue or pending:
-            while queue and len(pending) < jobs:
-                item = queue.pop(0)
-                pending[remote.remote(item)] = item
-            done, _ = ray.wait(list(pending), num_returns=1)
-            item = pending.pop(done[0])
-            try:
-                yield ray.get(done[0])
-            except ray.exceptions.RayError as exc:
-                # The worker died (not an exception of the run, which _run_item catches).
-                yield _crashed_by_ray(item, exc)
-    finally:
-        if started:
-            ray.shutdown()
-
-
-def _import_ray() -> Any:
-    try:
-        import ray
-    except ImportError as exc:
-        raise ScenarioInputError("backend='ray' needs Ray: pip install 'ray>=2.9' (or the "
-                                 "project's [cluster] extra)") from exc
-    return ray
-
-
-def _crashed_by_ray(item: _Item, exc: Exception) -> tuple[int, dict]:
-    index, plan, settings, run_dir = item
-    return index, {"status": CRASHED, "complete": False,
-                   "message": f"{type(exc).__name__}: {exc}",
-                   "plan": {"source": plan.source, "n_points": plan.n_points,
-                            "duration_s": plan.duration,
-                            "oriented": plan.orientation is not None},
-                   "seed": settings.seed, "batch_index": index, "run_dir": run_dir}
 
 
 # -- input checks -----------------------------------------------------------------------------
@@ -375,55 +274,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(frame[shown].to_string(index=False))
     print(f"summaries: {parquet} and {csv}")
     return EXIT_OK if all(s["status"] == "ok" for s in summaries) else EXIT_FAULT
-
-
-@contextlib.contextmanager
-def _ray_cluster(address: str | None) -> Iterator[None]:
-    """Connected to the Ray cluster at ``address`` for the duration (nothing if None)."""
-    if address is None:
-        yield
-        return
-    ray = _import_ray()
-    ray.init(address=address, include_dashboard=False, log_to_driver=False)
-    try:
-        yield
-    finally:
-        ray.shutdown()
-
-
-def scene_boxes(scene: Sequence[Mapping | SceneBox]) -> tuple[SceneBox, ...]:
-    """Scene objects as the executor's boxes, checked now rather than inside a run.
-
-    Accepts :class:`~executor.sim.SceneBox` instances and dicts as
-    :meth:`~executor.sim.SceneBox.from_dict` reads them (a scenario's :meth:`Scenario.scene`).
-
-    Raises
-    ------
-    ScenarioInputError
-        On an object that is not a box or a malformed one.
-    """
-    boxes = []
-    for spec in scene:
-        if isinstance(spec, SceneBox):
-            boxes.append(spec)
-            continue
-        try:
-            boxes.append(SceneBox.from_dict(spec))
-        except ExecutorError as exc:
-            name = spec.get("name", "") if isinstance(spec, Mapping) else ""
-            raise ScenarioInputError(f"bad scene object {name!r}: {exc}") from exc
-    return tuple(boxes)
-
-
-def _read_scene(path: Path) -> tuple[SceneBox, ...]:
-    try:
-        scene = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ScenarioInputError(f"{path}: not a readable JSON list of boxes ({exc})") from exc
-    if not isinstance(scene, list):
-        raise ScenarioInputError(f"{path}: expected a JSON list of boxes, got "
-                                 f"{type(scene).__name__}")
-    return scene_boxes(scene)
 
 
 if __name__ == "__main__":

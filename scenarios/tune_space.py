@@ -15,8 +15,8 @@ from typing import Any
 
 import optuna
 
-from controllers.diffik import IKSettings
-from controllers.panda import PandaLimits
+from controllers.panda_description import PandaLimits
+from controllers.settings import IKSettings
 from executor.settings import ExecutorSettings
 from scenarios.errors import ScenarioInputError
 

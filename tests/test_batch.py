@@ -22,16 +22,10 @@ from executor.errors import PlanError
 from executor.loop import execute
 from executor.plan import Plan, circle_plan
 from executor.settings import ExecutorSettings
-from scenarios.batch import (
-    TIMING_KEYS,
-    main,
-    run_batch,
-    scene_boxes,
-    spawned_seed,
-    summaries_frame,
-    without_timing,
-)
+from scenarios.batch import main, run_batch, spawned_seed
+from scenarios.batch_tables import TIMING_KEYS, summaries_frame, without_timing
 from scenarios.errors import ScenarioInputError
+from scenarios.scene_io import scene_boxes
 
 ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = ExecutorSettings(settle_s=0.05, finish_s=0.3, stop_s=0.3, plots=False,

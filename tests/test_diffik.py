@@ -18,7 +18,7 @@ from controllers import (
     VelocityLimit,
     build_qp,
 )
-from controllers.diffik import _ik_result
+from controllers.result import _ik_result
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ import pybullet as p
 import pytest
 
 from controllers import InvalidConfigurationError, PandaModel, UnreachableTargetError
-from controllers.panda import panda_urdf_path
+from controllers.panda_description import panda_urdf_path
 
 
 @pytest.fixture(scope="module")

@@ -11,21 +11,15 @@ import pybullet as pb
 import pytest
 from PIL import Image
 
-from controllers.panda import ARM_JOINT_NAMES, panda_urdf_path
+from controllers.panda_description import ARM_JOINT_NAMES, panda_urdf_path
 from executor.loop import execute
 from executor.plan import circle_plan
 from executor.settings import ExecutorSettings
+from scenarios.camera import Camera
 from scenarios.errors import ScenarioInputError
-from scenarios.render import (
-    Camera,
-    frame_ticks,
-    framed_camera,
-    load_replay,
-    main,
-    path_markers,
-    render_frames,
-    render_run,
-)
+from scenarios.render import framed_camera, main, render_frames, render_run
+from scenarios.render_stage import path_markers
+from scenarios.replay import frame_ticks, load_replay
 
 WIDTH, HEIGHT, FPS = 320, 240, 10
 

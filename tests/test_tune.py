@@ -15,8 +15,8 @@ import optuna
 import pytest
 from PIL import Image
 
-from controllers.diffik import IKSettings
 from controllers.panda import PandaModel
+from controllers.settings import IKSettings
 from executor.loop import execute
 from executor.plan import circle_plan, load_plan
 from executor.settings import ExecutorSettings
