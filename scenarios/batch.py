@@ -44,7 +44,7 @@ from executor.errors import ExecutorError, PlanError
 from executor.loop import execute
 from executor.plan import Plan, load_plan
 from executor.settings import ExecutorSettings
-from scenarios.batch_backends import CRASHED, _Item, _ray_cluster, _run_joblib, _run_ray
+from scenarios.batch_backends import CRASHED, Item, ray_cluster, run_joblib, run_ray
 from scenarios.batch_tables import (
     TIMING_KEYS,
     summaries_frame,
@@ -52,7 +52,7 @@ from scenarios.batch_tables import (
     write_batch_table,
 )
 from scenarios.errors import ScenarioInputError
-from scenarios.scene_io import _read_scene, scene_boxes
+from scenarios.scene_io import read_scene, scene_boxes
 
 # Public names, with those of the split-off modules that callers import from here.
 __all__ = ["BACKENDS", "CRASHED", "EXIT_BAD_INPUT", "EXIT_FAULT", "EXIT_OK", "TIMING_KEYS",
@@ -121,9 +121,9 @@ def run_batch(plans: Sequence[Plan | str | Path],
     if not items:
         return []
     if backend == "joblib" and jobs != 1:
-        results = _run_joblib(items, jobs)
+        results = run_joblib(items, jobs)
     elif backend == "ray":
-        results = _run_ray(items, jobs)
+        results = run_ray(items, jobs)
     else:
         results = map(_run_item, items)
     summaries: list[dict | None] = [None] * len(items)
@@ -158,7 +158,7 @@ def _robot() -> PandaModel:
     return PandaModel()
 
 
-def _run_item(item: _Item) -> tuple[int, dict]:
+def _run_item(item: Item) -> tuple[int, dict]:
     """Execute one plan; an exception becomes a ``"crashed"`` summary, never escapes."""
     index, plan, settings, run_dir = item
     try:
@@ -257,11 +257,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
     try:
-        scene = () if args.scene is None else _read_scene(args.scene)
+        scene = () if args.scene is None else read_scene(args.scene)
         settings = ExecutorSettings(seed=args.seed, solver=args.solver, rate_hz=args.rate,
                                     measurement_noise_std=args.noise, scene=scene,
                                     plots=args.plots)
-        with _ray_cluster(args.ray_address if args.backend == "ray" else None):
+        with ray_cluster(args.ray_address if args.backend == "ray" else None):
             summaries = run_batch(args.plans, settings, jobs=args.jobs, backend=args.backend,
                                   out_dir=args.out, progress=not args.no_progress)
     except (ExecutorError, ScenarioInputError) as exc:

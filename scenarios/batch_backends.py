@@ -3,7 +3,7 @@
 Both runners yield ``(batch_index, summary)`` pairs as the executions finish, in any order;
 the worker function is :func:`scenarios.batch._run_item`, looked up in the importable module so
 that it is found also when ``scenarios.batch`` runs as ``__main__``. Ray is imported only when
-asked for (:func:`_import_ray`), and :func:`_ray_cluster` joins a running cluster for the CLI.
+asked for (:func:`_import_ray`), and :func:`ray_cluster` joins a running cluster for the CLI.
 """
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from scenarios.errors import ScenarioInputError
 CRASHED = "crashed"
 
 # One work item: (index in the batch, plan, settings, run folder or None).
-_Item = tuple[int, Plan, ExecutorSettings, str | None]
+Item = tuple[int, Plan, ExecutorSettings, str | None]
 
 
 def _worker_function() -> Any:
@@ -30,7 +30,7 @@ def _worker_function() -> Any:
     return importlib.import_module("scenarios.batch")._run_item
 
 
-def _run_joblib(items: list[_Item], jobs: int) -> Iterator[tuple[int, dict]]:
+def run_joblib(items: list[Item], jobs: int) -> Iterator[tuple[int, dict]]:
     from joblib import Parallel, delayed
 
     # Unordered: the progress bar advances as runs finish; the index puts them back in order.
@@ -39,14 +39,14 @@ def _run_joblib(items: list[_Item], jobs: int) -> Iterator[tuple[int, dict]]:
     return parallel(delayed(run)(item) for item in items)
 
 
-def _run_ray(items: list[_Item], jobs: int) -> Iterator[tuple[int, dict]]:
+def run_ray(items: list[Item], jobs: int) -> Iterator[tuple[int, dict]]:
     ray = _import_ray()
     started = not ray.is_initialized()
     if started:
         ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
     try:
         remote = ray.remote(num_cpus=1)(_worker_function())
-        pending: dict[Any, _Item] = {}
+        pending: dict[Any, Item] = {}
         queue = list(items)
         while queue or pending:
             while queue and len(pending) < jobs:
@@ -73,7 +73,7 @@ def _import_ray() -> Any:
     return ray
 
 
-def _crashed_by_ray(item: _Item, exc: Exception) -> tuple[int, dict]:
+def _crashed_by_ray(item: Item, exc: Exception) -> tuple[int, dict]:
     index, plan, settings, run_dir = item
     return index, {"status": CRASHED, "complete": False,
                    "message": f"{type(exc).__name__}: {exc}",
@@ -84,7 +84,7 @@ def _crashed_by_ray(item: _Item, exc: Exception) -> tuple[int, dict]:
 
 
 @contextlib.contextmanager
-def _ray_cluster(address: str | None) -> Iterator[None]:
+def ray_cluster(address: str | None) -> Iterator[None]:
     """Connected to the Ray cluster at ``address`` for the duration (nothing if None)."""
     if address is None:
         yield

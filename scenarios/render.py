@@ -29,7 +29,7 @@ from executor.errors import ExecutorError
 from executor.sim import SceneBox
 from scenarios.camera import Camera
 from scenarios.errors import ScenarioInputError
-from scenarios.render_stage import FLOOR_RGBA, PLAN_RGBA, _Stage, path_markers
+from scenarios.render_stage import FLOOR_RGBA, PLAN_RGBA, Stage, path_markers
 from scenarios.replay import RunReplay, frame_ticks, load_replay
 
 # Public names, with those of the split-off modules that callers import from here.
@@ -64,7 +64,7 @@ def render_frames(replay: RunReplay, ticks: np.ndarray, width: int = 320, height
     view, proj = camera.view_matrix(), camera.projection_matrix(width, height)
     trail = camera.project(replay.tcp, width, height)
     frames = []
-    with _Stage(replay) as stage:
+    with Stage(replay) as stage:
         for k in ticks:
             stage.pose(replay.q[k])
             rgb = stage.image(width, height, view, proj)

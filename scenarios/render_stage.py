@@ -16,7 +16,7 @@ _N_MARKERS = 60  # spheres along the planned path
 _MARKER_RADIUS = 0.007  # m
 
 
-class _Stage:
+class Stage:
     """A private DIRECT PyBullet client holding the arm (with visual meshes), floor, boxes and
     the planned path's markers."""
 
@@ -66,7 +66,7 @@ class _Stage:
             pb.disconnect(physicsClientId=self.cid)
             self.cid = -1
 
-    def __enter__(self) -> _Stage:
+    def __enter__(self) -> Stage:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -38,7 +38,7 @@ def scene_boxes(scene: Sequence[Mapping | SceneBox]) -> tuple[SceneBox, ...]:
     return tuple(boxes)
 
 
-def _read_scene(path: Path) -> tuple[SceneBox, ...]:
+def read_scene(path: Path) -> tuple[SceneBox, ...]:
     try:
         scene = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
