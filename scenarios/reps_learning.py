@@ -43,7 +43,7 @@ from model.reps import reps_update
 from model.writhe_joint import WritheJoint
 from scenarios.experiment_io import markdown_table, pyplot, save_figure, write_json
 from scenarios.registry import get_scenario, scenario_names
-from scenarios.run import plan_from_samples
+from scenarios.run import fit_scenario_model, plan_from_samples
 
 DEFAULT_MODES = ("baseline", "writhe", "writhe-mean", "tempered")
 _SCALE = {"writhe": 1.0, "writhe-mean": 0.0}
@@ -169,10 +169,7 @@ def reps_experiment(name: str = "feeding", modes: Sequence[str] = DEFAULT_MODES,
     """Learning curves of every mode; writes ``out`` if given."""
     scenario = get_scenario(name)
     rng = np.random.default_rng(seed)
-    demos = scenario.demos(None, rng)
-    params = {"n_basis": scenario.model_defaults.get("n_basis", 20)}
-    model = WritheProMP(**params).fit(list(demos.positions), None, times=list(demos.times),
-                                      rng=rng)
+    model, _ = fit_scenario_model(scenario, rng, with_context=False)
     goal = default_goal(scenario, model, rng)
     weight = calibrate_msa_weight(model, goal, rng) if msa_weight is None else float(msa_weight)
     task = Task(model, goal, weight)

@@ -46,16 +46,20 @@ class ScenarioRun:
 
 
 def fit_scenario_model(
-    scenario: Scenario, rng: np.random.Generator, n_demos: int | None = None
+    scenario: Scenario, rng: np.random.Generator, n_demos: int | None = None,
+    with_context: bool = True,
 ) -> tuple[WritheProMP, object]:
-    """Fit a :class:`~model.WritheProMP` to the scenario's demonstrations.
+    """Fit a :class:`~model.WritheProMP` with the scenario's defaults to its demonstrations.
 
-    Returns the fitted model and the :class:`~scenarios.demos.Demos` it was fitted to.
+    ``with_context=False`` ignores the demos' contexts (a context-free model, as in the
+    paper's REPS experiment). Returns the fitted model and the
+    :class:`~scenarios.demos.Demos` it was fitted to.
     """
     demos = scenario.demos(n_demos, rng)
     params = {_MODEL_KEYS[k]: v for k, v in scenario.model_defaults.items() if k in _MODEL_KEYS}
     model = WritheProMP(**params).fit(
-        list(demos.positions), demos.contexts, times=list(demos.times), rng=rng
+        list(demos.positions), demos.contexts if with_context else None,
+        times=list(demos.times), rng=rng,
     )
     return model, demos
 
