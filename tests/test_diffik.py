@@ -12,18 +12,12 @@ from controllers import (
     IKResult,
     IKSettings,
     InvalidConfigurationError,
-    PandaModel,
     QPInfeasibleError,
     UnknownSolverError,
     VelocityLimit,
     build_qp,
 )
 from controllers.result import _ik_result
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return PandaModel()
 
 
 def smooth_circle(p0, t, radius=0.08, freq=0.5, ramp=1.0):

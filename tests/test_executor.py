@@ -21,7 +21,6 @@ from scipy.spatial.transform import Rotation
 import executor.loop as loop_module
 from controllers.diffik import DiffIKController
 from controllers.errors import QPInfeasibleError
-from controllers.panda import PandaModel
 from executor import cli
 from executor.errors import PlanError, SettingsError, SimulationError
 from executor.faults import Watchdog
@@ -40,11 +39,6 @@ QUICK = ExecutorSettings(settle_s=0.1, plots=False, joint_time_scaling=False)
 SUMMARY_KEYS = ("status", "tracking_rms_mm", "tracking_max_mm", "planned_msa", "executed_msa",
                 "joint_acc_peak_ratio", "torque_peak_ratio", "time_scaling", "tick_us_median",
                 "tick_us_p99", "real_time_factor", "n_limit_violations")
-
-
-@pytest.fixture(scope="module")
-def robot() -> PandaModel:
-    return PandaModel()
 
 
 @pytest.fixture(scope="module")

@@ -13,11 +13,6 @@ from controllers.panda_description import panda_urdf_path
 
 
 @pytest.fixture(scope="module")
-def robot():
-    return PandaModel()
-
-
-@pytest.fixture(scope="module")
 def bullet(robot):
     cid = p.connect(p.DIRECT)
     body = p.loadURDF(str(robot.urdf_path), useFixedBase=True,

@@ -13,7 +13,6 @@ from controllers import (
     ConfigurationLimit,
     DampingTask,
     FrameTask,
-    PandaModel,
     PostureTask,
     QPInfeasibleError,
     QPWorkspace,
@@ -27,11 +26,6 @@ from controllers import (
 )
 
 DT = 1e-3
-
-
-@pytest.fixture(scope="module")
-def robot():
-    return PandaModel()
 
 
 def braking_travel(v, a, dt):

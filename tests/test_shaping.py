@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from controllers.panda import PandaModel
 from executor.brake import JointBrake
 from executor.errors import SettingsError, ShapingError
 from executor.limits import CartesianLimits
@@ -22,11 +21,6 @@ from executor.timescaling import (
 
 PANDA = CartesianLimits(1.7, 13.0, 6500.0)
 RATE = 1000.0
-
-
-@pytest.fixture(scope="module")
-def robot() -> PandaModel:
-    return PandaModel()
 
 
 def _run_shaper(plan: Plan, limits: CartesianLimits, extra: int = 0, on_reference: bool = False):
