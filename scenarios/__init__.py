@@ -1,0 +1,15 @@
+"""Scenarios: demonstration sets for the paper's tasks and the experiments users run on them.
+
+What to import for what:
+
+- a task's demonstrations: ``get_scenario("feeding").demos(rng=...)``; the names in
+  :func:`scenario_names`;
+- one's own demonstrations: :func:`load_demos` / :func:`save_demos` (a folder of CSV or NPZ files);
+- the container both return: :class:`Demos`.
+"""
+
+from scenarios.demo_files import load_demos, save_demos
+from scenarios.demos import Demos
+from scenarios.registry import Scenario, get_scenario, scenario_names
+
+__all__ = ["Demos", "Scenario", "get_scenario", "load_demos", "save_demos", "scenario_names"]
