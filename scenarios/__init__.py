@@ -6,10 +6,12 @@ What to import for what:
   :func:`scenario_names`;
 - one's own demonstrations: :func:`load_demos` / :func:`save_demos` (a folder of CSV or NPZ files);
 - the container both return: :class:`Demos`.
+
+Sub-packages: :mod:`scenarios.tasks` (the task definitions), :mod:`scenarios.demos`
+(demonstration sets and files).
 """
 
-from scenarios.demo_files import load_demos, save_demos
-from scenarios.demos import Demos
-from scenarios.registry import Scenario, get_scenario, scenario_names
+from scenarios.demos import Demos, load_demos, save_demos
+from scenarios.tasks import Scenario, get_scenario, scenario_names
 
 __all__ = ["Demos", "Scenario", "get_scenario", "load_demos", "save_demos", "scenario_names"]

@@ -249,8 +249,8 @@ def main(argv: list[str] | None = None) -> dict:
         demos, contexts = two_curl_demos(args.n_demos or 40, rng=rng)
         model = WritheProMP().fit(demos, contexts, rng=rng)
     else:
-        from scenarios.registry import get_scenario
         from scenarios.run import fit_scenario_model
+        from scenarios.tasks.registry import get_scenario
 
         model, demos = fit_scenario_model(get_scenario(args.scenario), rng, args.n_demos)
     result = plot_model(model, demos, args.out, seed=args.seed)

@@ -42,8 +42,8 @@ from model.gaussian import Gaussian
 from model.reps import reps_update
 from model.writhe_joint import WritheJoint
 from scenarios.experiment_io import markdown_table, pyplot, save_figure, write_json
-from scenarios.registry import get_scenario, scenario_names
 from scenarios.run import fit_scenario_model, plan_from_samples
+from scenarios.tasks.registry import get_scenario, scenario_names
 
 DEFAULT_MODES = ("baseline", "writhe", "writhe-mean", "tempered")
 _SCALE = {"writhe": 1.0, "writhe-mean": 0.0}

@@ -24,7 +24,7 @@ from executor.settings import ExecutorSettings
 from model import ModelError, WritheProMP
 from model.writhe_sampling import MODES
 from scenarios.errors import ScenarioError, ScenarioInputError
-from scenarios.registry import Scenario, get_scenario, scenario_names
+from scenarios.tasks.registry import Scenario, get_scenario, scenario_names
 
 #: Sampling modes that draw a plan without a user-given writhe.
 PLAN_MODES = tuple(m for m in MODES if m != "conditioned")
@@ -108,7 +108,7 @@ def run_scenario(
     Parameters
     ----------
     name : str
-        A registered scenario (:func:`scenarios.registry.scenario_names`).
+        A registered scenario (:func:`scenarios.tasks.registry.scenario_names`).
     context : sequence of float, optional
         The situation (e.g. plate and mouth positions, m); None draws a random valid one.
     mode : str

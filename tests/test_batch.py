@@ -226,7 +226,7 @@ def test_module_entry_point_runs_in_worker_processes(tmp_path, plans):
 
 def test_scene_boxes_accept_scenario_scenes_and_reject_the_rest():
     from executor.sim import SceneBox
-    from scenarios.registry import get_scenario
+    from scenarios.tasks.registry import get_scenario
 
     scene = get_scenario("table-touch").scene()
     boxes = scene_boxes(scene)

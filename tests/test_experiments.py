@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from scenarios.msa_table import PAPER, mode_list, msa_table
-from scenarios.registry import scenario_names
 from scenarios.reps_learning import reps_experiment
+from scenarios.tasks.registry import scenario_names
 
 
 @pytest.mark.parametrize("name", scenario_names())

@@ -7,8 +7,8 @@ import pytest
 
 from executor import cli
 from scenarios.errors import ScenarioInputError
-from scenarios.registry import get_scenario, scenario_names
 from scenarios.run import add_run_parser, check_context, run_scenario
+from scenarios.tasks.registry import get_scenario, scenario_names
 
 
 @pytest.mark.parametrize("name", scenario_names())

@@ -15,13 +15,13 @@ from numpy.polynomial import Polynomial
 from scipy.integrate import cumulative_trapezoid
 from scipy.interpolate import make_interp_spline
 
-from scenarios.demo_files import load_demos, save_demos
-from scenarios.demos import Demos, as_generator, check_n_demos
+from scenarios.demos.container import Demos, as_generator, check_n_demos
+from scenarios.demos.files import load_demos, save_demos
 from scenarios.errors import DemoFileError, ScenarioError, ScenarioInputError
-from scenarios.handwriting import LASA_SHAPES, LASA_SOURCE, HandwritingScenario
-from scenarios.registry import SCENARIOS, Scenario, get_scenario, scenario_names
-from scenarios.shaking import ShakingScenario
-from scenarios.synthetic import (
+from scenarios.tasks.handwriting import LASA_SHAPES, LASA_SOURCE, HandwritingScenario
+from scenarios.tasks.registry import SCENARIOS, Scenario, get_scenario, scenario_names
+from scenarios.tasks.shaking import ShakingScenario
+from scenarios.tasks.strokes import (
     SYNTHETIC_SOURCE,
     StrokePlan,
     minimum_jerk,
@@ -414,7 +414,8 @@ def test_handwriting_shapes_subsets_and_errors():
 
 
 def test_loading_lasa_prints_nothing():
-    code = "from scenarios.handwriting import HandwritingScenario; HandwritingScenario().demos()"
+    code = ("from scenarios.tasks.handwriting import HandwritingScenario; "
+            "HandwritingScenario().demos()")
     root = Path(__file__).resolve().parents[1]
     run = subprocess.run(
         [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True

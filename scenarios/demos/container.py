@@ -2,7 +2,7 @@
 
 A demonstration set is a list of timed Cartesian paths in the robot base frame, of possibly
 different lengths and durations, with an optional context vector per demonstration. Own
-demonstrations are read from and written to files by :mod:`scenarios.demo_files`.
+demonstrations are read from and written to files by :mod:`scenarios.demos.files`.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ Context (6): the touch point ``touch_x, touch_y, touch_z`` (on the table top, wh
 and the end point ``end_x, end_y, end_z``, m in the Panda base frame, drawn uniformly in
 :meth:`TableTouchScenario.context_bounds`.
 
-One demonstration (synthetic, seeded; see :mod:`scenarios.synthetic` for the stroke model):
+One demonstration (synthetic, seeded; see :mod:`scenarios.tasks.strokes` for the stroke model):
 
 1. rest at a random start high in front of the robot (not part of the context);
 2. move down towards the touch point through a wandering midpoint (1-4 cm above the straight
@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scenarios.demos import Demos, check_n_demos, scene_box
-from scenarios.synthetic import StrokePlan, horizontal_direction, plan_strokes, synthesize
+from scenarios.demos.container import Demos, check_n_demos, scene_box
+from scenarios.tasks.strokes import StrokePlan, horizontal_direction, plan_strokes, synthesize
 
 CONTEXT_NAMES = ("touch_x", "touch_y", "touch_z", "end_x", "end_y", "end_z")
 _TOUCH_LOW, _TOUCH_HIGH = np.array([0.42, -0.25, 0.12]), np.array([0.60, 0.25, 0.22])

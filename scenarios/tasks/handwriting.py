@@ -28,7 +28,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from scenarios.demos import Demos, as_generator, check_n_demos, scene_box
+from scenarios.demos.container import Demos, as_generator, check_n_demos, scene_box
 from scenarios.errors import ScenarioInputError
 
 LASA_SOURCE = "LASA handwriting (real human demos)"

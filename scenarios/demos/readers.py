@@ -1,6 +1,6 @@
 """Reading and checking one own-demonstration file: a CSV or NPZ demo, or a contexts CSV.
 
-The layout these files follow is described in :mod:`scenarios.demo_files`. Every problem is a
+The layout these files follow is described in :mod:`scenarios.demos.files`. Every problem is a
 :class:`~scenarios.errors.DemoFileError` naming the file and, where it can, the line or sample.
 """
 

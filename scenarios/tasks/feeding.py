@@ -5,7 +5,7 @@ position ``mouth_x, mouth_y, mouth_z``, m in the Panda base frame, drawn uniform
 :meth:`FeedingScenario.context_bounds`: the plate lies on a table in front of the robot to its
 right (y < 0), the seated person's mouth is to its left (y > 0) and higher.
 
-One demonstration (synthetic, seeded; see :mod:`scenarios.synthetic` for the stroke model):
+One demonstration (synthetic, seeded; see :mod:`scenarios.tasks.strokes` for the stroke model):
 
 1. rest at a random start in front of the robot (not part of the context);
 2. reach to above the plate, approaching from the side opposite the scoop;
@@ -26,8 +26,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scenarios.demos import Demos, check_n_demos, scene_box
-from scenarios.synthetic import StrokePlan, horizontal_direction, plan_strokes, synthesize
+from scenarios.demos.container import Demos, check_n_demos, scene_box
+from scenarios.tasks.strokes import StrokePlan, horizontal_direction, plan_strokes, synthesize
 
 CONTEXT_NAMES = ("plate_x", "plate_y", "plate_z", "mouth_x", "mouth_y", "mouth_z")
 _PLATE_LOW, _PLATE_HIGH = np.array([0.45, -0.25, 0.13]), np.array([0.57, -0.08, 0.20])

@@ -22,7 +22,7 @@ A single file may be loaded too (it gives a one-demonstration set; a lone CSV ca
 Times need not start at 0 in a file: they are shifted so that each demonstration starts at
 ``t = 0``. A folder may not mix CSV and NPZ demonstrations.
 
-Parsing and checking each file is :mod:`scenarios.demo_readers`; this module finds the files,
+Parsing and checking each file is :mod:`scenarios.demos.readers`; this module finds the files,
 assembles the :class:`~scenarios.demos.Demos` and writes the layout.
 """
 
@@ -33,14 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
-from scenarios.demo_readers import (
+from scenarios.demos.container import Demos
+from scenarios.demos.readers import (
     CSV_COLUMNS,
     npz_contexts,
     read_contexts_csv,
     read_csv,
     read_npz,
 )
-from scenarios.demos import Demos
 from scenarios.errors import DemoFileError, ScenarioInputError
 
 CONTEXTS_FILE = "contexts.csv"

@@ -3,7 +3,7 @@
 Registered: "feeding", "table-touch", "shaking" (synthetic, seeded) and "handwriting" (LASA, real
 human demonstrations). Settings of a scenario are overridden by keyword, e.g.
 ``get_scenario("handwriting", shape="Sshape")`` or ``get_scenario("shaking",
-centre_as_context=True)``. Own demonstrations are read with :func:`scenarios.demo_files.load_demos`.
+centre_as_context=True)``. Own demonstrations are read with :func:`scenarios.load_demos`.
 """
 
 from __future__ import annotations
@@ -15,12 +15,12 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from scenarios.demos import Demos
+from scenarios.demos.container import Demos
 from scenarios.errors import ScenarioInputError
-from scenarios.feeding import FEEDING
-from scenarios.handwriting import HandwritingScenario
-from scenarios.shaking import SHAKING
-from scenarios.table_touch import TABLE_TOUCH
+from scenarios.tasks.feeding import FEEDING
+from scenarios.tasks.handwriting import HandwritingScenario
+from scenarios.tasks.shaking import SHAKING
+from scenarios.tasks.table_touch import TABLE_TOUCH
 
 
 @runtime_checkable

@@ -14,7 +14,7 @@ centre_z`` (m) is drawn uniformly in :meth:`ShakingScenario.context_bounds` and 
 Human variability: centre, start and end points, amplitudes (plus 10 % per cycle), turning and
 tilting rates, quarter-loop angles (+-8 degrees), stroke timing and overlaps, rests of 0.2-0.5 s
 at both ends, and 0.5 mm sensor noise at 40 Hz (synthetic, seeded; see
-:mod:`scenarios.synthetic`). A demonstration lasts 5-6.5 s (195-260 samples).
+:mod:`scenarios.tasks.strokes`). A demonstration lasts 5-6.5 s (195-260 samples).
 """
 
 from __future__ import annotations
@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from scenarios.demos import Demos, check_n_demos, scene_box
+from scenarios.demos.container import Demos, check_n_demos, scene_box
 from scenarios.errors import ScenarioInputError
-from scenarios.synthetic import StrokePlan, plan_strokes, synthesize
+from scenarios.tasks.strokes import StrokePlan, plan_strokes, synthesize
 
 CONTEXT_NAMES = ("centre_x", "centre_y", "centre_z")
 _NOMINAL_CENTRE = np.array([0.49, 0.0, 0.42])

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from scenarios.demos import Demos, as_generator
+from scenarios.demos.container import Demos, as_generator
 from scenarios.errors import ScenarioInputError
 
 SYNTHETIC_SOURCE = "synthetic (seeded)"
