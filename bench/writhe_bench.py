@@ -31,7 +31,7 @@ from model.partition import part_cost_table, partition_dp, partition_exhaustive 
 from model.promp import ProMP  # noqa: E402
 from model.segments import fit_part_plane  # noqa: E402
 from model.writhe_promp import WritheProMP  # noqa: E402
-from scenarios.plot_model import two_curl_demos  # noqa: E402
+from scenarios.tasks.two_curl import two_curl_demos  # noqa: E402
 
 
 def _wavy_curve(n: int = 400):

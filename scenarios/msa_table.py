@@ -33,7 +33,8 @@ from executor.settings import ExecutorSettings
 from model import WritheProMP, diversity, mean_squared_acceleration
 from scenarios.batch import run_batch
 from scenarios.experiment_io import markdown_table, pyplot, save_figure, write_json
-from scenarios.run import fit_scenario_model, plan_from_samples
+from scenarios.pipeline.fit import fit_scenario_model
+from scenarios.pipeline.plans import plan_from_samples
 from scenarios.tasks.registry import get_scenario, scenario_names
 
 PAPER = {"baseline": (20.22, 8.03), "writhe": (9.78, 3.81), "ratio": 20.22 / 9.78}

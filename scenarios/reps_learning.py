@@ -42,7 +42,8 @@ from model.gaussian import Gaussian
 from model.reps import reps_update
 from model.writhe_joint import WritheJoint
 from scenarios.experiment_io import markdown_table, pyplot, save_figure, write_json
-from scenarios.run import fit_scenario_model, plan_from_samples
+from scenarios.pipeline.fit import fit_scenario_model
+from scenarios.pipeline.plans import plan_from_samples
 from scenarios.tasks.registry import get_scenario, scenario_names
 
 DEFAULT_MODES = ("baseline", "writhe", "writhe-mean", "tempered")

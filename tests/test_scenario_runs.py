@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from executor import cli
+from scenarios.cli.executor_run import add_run_parser
 from scenarios.errors import ScenarioInputError
-from scenarios.run import add_run_parser, check_context, run_scenario
+from scenarios.pipeline.run import check_context, run_scenario
 from scenarios.tasks.registry import get_scenario, scenario_names
 
 

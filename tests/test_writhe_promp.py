@@ -20,7 +20,7 @@ from model.errors import (
 from model.gaussian import decontextualize
 from model.writhe_promp import MODES, WritheProMP
 from model.writhe_vector import writhe_vectors
-from scenarios.plot_model import two_curl_demos
+from scenarios.tasks.two_curl import two_curl_demos
 
 N_DEMOS = 40
 

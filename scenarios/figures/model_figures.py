@@ -1,6 +1,7 @@
-"""Figures of a fitted writhe ProMP, and a small synthetic demonstration set to try it on.
+"""Figures of a fitted writhe ProMP.
 
-``plot_model(model, demos, out_dir)`` writes five PNGs (Agg backend):
+``plot_model(model, demos, out_dir)`` writes five PNGs (matplotlib's object-oriented API on the
+Agg canvas):
 
 - ``demos.png``: the demos with the ProMP mean and, with contexts, the decontextualized demos
   nu_k of Eqs. (13)-(16) around Y* (Sect. 3.1);
@@ -12,77 +13,28 @@
 - ``samples.png``: samples of every mode against the data, with their MSA and diversity
   (Figs. 14-15, Sect. 4).
 
-CLI: ``python -m scenarios.plot_model [--scenario NAME] --out DIR`` fits the model on a
-scenario's demonstrations (default: :func:`two_curl_demos`, with contexts) and prints the written
-paths as JSON.
+Command line: ``python -m scenarios figures [--scenario NAME] --out DIR`` fits the model on a
+scenario's demonstrations (default: :func:`scenarios.tasks.two_curl.two_curl_demos`, with
+contexts) and prints the written paths as JSON.
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import logging
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from model.gaussian import decontextualize
+from model.metrics import diversity, mean_squared_acceleration
+from model.writhe_promp import WritheProMP
+from scenarios.figures.canvas import save_png
 
-from model.gaussian import decontextualize  # noqa: E402
-from model.metrics import diversity, mean_squared_acceleration  # noqa: E402
-from model.writhe_promp import WritheProMP  # noqa: E402
-
-__all__ = ["two_curl_demos", "plot_model", "main"]
+__all__ = ["plot_model"]
 
 logger = logging.getLogger(__name__)
-
-
-def two_curl_demos(
-    n_demos: int = 40,
-    n_steps: int = 200,
-    rng: np.random.Generator | None = None,
-    noise: float = 5e-4,
-    variation: float = 0.05,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Demos that curl about z, run straight, then curl about a horizontal axis.
-
-    Each demo: an arc of radius r_a (m) through angle theta_a about the z-axis (with a small
-    pitch), a straight stretch of length L, then an arc of radius r_b through theta_b in the
-    vertical plane of the stretch. r_a, r_b ~ 0.15 exp(variation N), theta ~ pi (1.4 +
-    variation N), L ~ 0.08 exp(2 variation N); samples uniform in arc length, plus white
-    noise of ``noise`` m.
-
-    Returns
-    -------
-    demos : ndarray, shape (n_demos, n_steps, 3)
-        Positions (m), one per demo, time uniform over [0, 1] s.
-    contexts : ndarray, shape (n_demos, 3)
-        End point of each demo (m), a natural context (where the motion must arrive).
-    """
-    rng = np.random.default_rng(0) if rng is None else rng
-    z = np.array([0.0, 0.0, 1.0])
-    out = np.empty((n_demos, n_steps, 3))
-    for k in range(n_demos):
-        ra, rb = 0.15 * np.exp(variation * rng.standard_normal(2))
-        ta, tb = np.pi * (1.4 + variation * rng.standard_normal(2))
-        length = 0.08 * np.exp(2 * variation * rng.standard_normal())
-        pitch = 0.004 * rng.standard_normal()
-        s = np.linspace(0.0, ra * ta + length + rb * tb, n_steps)
-        a, b = s <= ra * ta, s > ra * ta + length
-        ph = s[a] / ra
-        p = np.empty((n_steps, 3))
-        p[a] = np.c_[ra * np.sin(ph), ra * (1 - np.cos(ph)), pitch * ph]
-        end_a = np.array([ra * np.sin(ta), ra * (1 - np.cos(ta)), pitch * ta])
-        tangent = np.array([np.cos(ta), np.sin(ta), 0.0])
-        mid = ~a & ~b
-        p[mid] = end_a + np.outer(s[mid] - ra * ta, tangent)
-        ph = (s[b] - ra * ta - length) / rb
-        start_b = end_a + length * tangent
-        p[b] = start_b + np.outer(rb * np.sin(ph), tangent) + np.outer(rb * (1 - np.cos(ph)), z)
-        out[k] = p + noise * rng.standard_normal(p.shape)
-    return out, out[:, -1].copy()
 
 
 def _xyz(p: np.ndarray) -> np.ndarray:
@@ -91,7 +43,7 @@ def _xyz(p: np.ndarray) -> np.ndarray:
 
 def _demos_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> None:
     panels = 1 if model.contexts_ is None else 2
-    fig = plt.figure(figsize=(6 * panels, 5))
+    fig = Figure(figsize=(6 * panels, 5))
     ax = fig.add_subplot(1, panels, 1, projection="3d")
     for d in demos:
         ax.plot(*d.T, color="gold", lw=0.7)
@@ -110,14 +62,14 @@ def _demos_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> None
                title="Decontextualized demos (Eqs. 13-16)")
         ax.legend()
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_png(fig, path, dpi=110)
 
 
 def _radius_plot(model: WritheProMP, path: Path) -> None:
     disc = model.discovery_
     filt = disc.filtration
-    fig, ax = plt.subplots(figsize=(8, 4))
+    fig = Figure(figsize=(8, 4))
+    ax = fig.add_subplot()
     ax.plot(disc.radius, "k-", lw=1.2, label="R(t) of Y*")
     for lvl in filt.levels[:: max(1, len(filt.levels) // 20)]:
         ax.axhline(lvl, color="tab:red", ls=":", lw=0.5)
@@ -132,12 +84,11 @@ def _radius_plot(model: WritheProMP, path: Path) -> None:
     ax.set(xlabel="sample", ylabel="radius of curvature (m)", title="Filtration and cuts")
     ax.legend(loc="upper right")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_png(fig, path, dpi=110)
 
 
 def _segments_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> None:
-    fig = plt.figure(figsize=(7, 6))
+    fig = Figure(figsize=(7, 6))
     ax = fig.add_subplot(projection="3d")
     for d in demos:
         ax.plot(*d.T, color="gold", lw=0.6, alpha=0.6)
@@ -149,31 +100,30 @@ def _segments_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> N
         ax.scatter(*ystar[model.discovery_.cut_indices].T, color="tab:green", s=40, label="cuts")
     ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Writhe segments")
     ax.legend()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_png(fig, path, dpi=110)
 
 
 def _perturbation_plot(model: WritheProMP, context, path: Path) -> None:
     n_seg = len(model.segments_)
     sd = model.writhe_.std(axis=0).reshape(-1, n_seg)
-    fig = plt.figure(figsize=(6 * n_seg, 5))
+    fig = Figure(figsize=(6 * n_seg, 5))
+    cmap = matplotlib.colormaps["coolwarm"]
     for j in range(n_seg):
         chunk = int(np.argmax(sd[:, j]))
         deltas = np.linspace(-2, 2, 5) * sd[chunk, j]
         res = model.perturb((chunk, j), deltas, context=context)
         ax = fig.add_subplot(1, n_seg, j + 1, projection="3d")
         for d, p in zip(deltas, _xyz(res.positions), strict=True):
-            ax.plot(*p.T, color=plt.cm.coolwarm(0.5 + d / (4 * sd[chunk, j] + 1e-300)))
+            ax.plot(*p.T, color=cmap(0.5 + d / (4 * sd[chunk, j] + 1e-300)))
         ax.plot(*model.segments_[j].T, "k-", lw=3)
         ax.set_title(f"chunk {chunk} vs segment {j}: delta in +-2 sd")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_png(fig, path, dpi=110)
 
 
 def _samples_plot(model: WritheProMP, demos: list[np.ndarray], context, path: Path,
                   seed: int) -> dict:
     modes = [("baseline", 1.0), ("writhe", 1.0), ("writhe-mean", 1.0), ("tempered", 0.5)]
-    fig = plt.figure(figsize=(5 * len(modes), 5))
+    fig = Figure(figsize=(5 * len(modes), 5))
     stats = {}
     for i, (mode, beta) in enumerate(modes):
         res = model.sample(200, context, mode=mode, beta=beta,
@@ -187,8 +137,7 @@ def _samples_plot(model: WritheProMP, demos: list[np.ndarray], context, path: Pa
             ax.plot(*p.T, "r--", lw=0.7)
         name = mode if mode != "tempered" else f"tempered beta={beta}"
         ax.set_title(f"{name}\nMSA {msa.mean():.3g}, diversity {stats[mode]['diversity_m']:.3g} m")
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_png(fig, path, dpi=110)
     return stats
 
 
@@ -233,30 +182,3 @@ def plot_model(model: WritheProMP, demos, out_dir, context=None, seed: int = 0) 
     figs["samples"] = out / "samples.png"
     stats = _samples_plot(model, demos, context, figs["samples"], seed)
     return {"figures": {k: str(v) for k, v in figs.items()}, "samples": stats}
-
-
-def main(argv: list[str] | None = None) -> dict:
-    """CLI: fit on :func:`two_curl_demos` and plot; prints and returns the result as JSON."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenario", default=None,
-                        help="a registered scenario (default: the two-curl synthetic set)")
-    parser.add_argument("--out", default="runs/plot_model", help="output folder")
-    parser.add_argument("--n-demos", type=int, default=None)
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    rng = np.random.default_rng(args.seed)
-    if args.scenario is None:
-        demos, contexts = two_curl_demos(args.n_demos or 40, rng=rng)
-        model = WritheProMP().fit(demos, contexts, rng=rng)
-    else:
-        from scenarios.run import fit_scenario_model
-        from scenarios.tasks.registry import get_scenario
-
-        model, demos = fit_scenario_model(get_scenario(args.scenario), rng, args.n_demos)
-    result = plot_model(model, demos, args.out, seed=args.seed)
-    print(json.dumps(result, indent=2))
-    return result
-
-
-if __name__ == "__main__":
-    main()

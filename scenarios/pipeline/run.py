@@ -9,9 +9,7 @@ model's figures under ``model/``.
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -21,16 +19,12 @@ import numpy as np
 from executor.loop import ExecutionResult, execute
 from executor.plan import Plan
 from executor.settings import ExecutorSettings
-from model import ModelError, WritheProMP
-from model.writhe_sampling import MODES
-from scenarios.errors import ScenarioError, ScenarioInputError
-from scenarios.tasks.registry import Scenario, get_scenario, scenario_names
-
-#: Sampling modes that draw a plan without a user-given writhe.
-PLAN_MODES = tuple(m for m in MODES if m != "conditioned")
-
-#: Scenario model defaults -> WritheProMP parameters.
-_MODEL_KEYS = {"n_basis": "n_basis", "n_sub": "n_chunks"}
+from model import WritheProMP
+from scenarios.errors import ScenarioInputError
+from scenarios.figures.model_figures import plot_model
+from scenarios.pipeline.fit import fit_scenario_model
+from scenarios.pipeline.plans import PLAN_MODES, plan_from_samples
+from scenarios.tasks.registry import Scenario, get_scenario
 
 
 @dataclass(frozen=True)
@@ -43,25 +37,6 @@ class ScenarioRun:
     mode: str
     plan: Plan
     result: ExecutionResult
-
-
-def fit_scenario_model(
-    scenario: Scenario, rng: np.random.Generator, n_demos: int | None = None,
-    with_context: bool = True,
-) -> tuple[WritheProMP, object]:
-    """Fit a :class:`~model.WritheProMP` with the scenario's defaults to its demonstrations.
-
-    ``with_context=False`` ignores the demos' contexts (a context-free model, as in the
-    paper's REPS experiment). Returns the fitted model and the
-    :class:`~scenarios.demos.Demos` it was fitted to.
-    """
-    demos = scenario.demos(n_demos, rng)
-    params = {_MODEL_KEYS[k]: v for k, v in scenario.model_defaults.items() if k in _MODEL_KEYS}
-    model = WritheProMP(**params).fit(
-        list(demos.positions), demos.contexts if with_context else None,
-        times=list(demos.times), rng=rng,
-    )
-    return model, demos
 
 
 def check_context(scenario: Scenario, context: Sequence[float] | None) -> np.ndarray | None:
@@ -85,12 +60,6 @@ def check_context(scenario: Scenario, context: Sequence[float] | None) -> np.nda
             f"[{low[i]:g}, {high[i]:g}] of scenario {scenario.name!r}"
         )
     return ctx
-
-
-def plan_from_samples(times: np.ndarray, positions: np.ndarray) -> Plan:
-    """A :class:`~executor.plan.Plan` from one sampled trajectory ``(n_steps, 3)``."""
-    return Plan(t=np.asarray(times, float), position=np.asarray(positions, float),
-                source="sampled plan")
 
 
 def run_scenario(
@@ -149,52 +118,5 @@ def run_scenario(
                 "model": model.get_params(), "n_segments": int(len(model.segments_))}
         (out_dir / "scenario.json").write_text(json.dumps(meta, indent=2))
         if plots:
-            from scenarios.plot_model import plot_model
-
             plot_model(model, demos, out_dir / "model", context=ctx, seed=seed)
     return ScenarioRun(scenario, model, ctx, mode, plan, result)
-
-
-def add_run_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    """Register ``python -m executor run``."""
-    p = subparsers.add_parser(
-        "run", help="learn a scenario, generate a plan for a context, execute it",
-        description="Learn the scenario's writhe ProMP from its demonstrations, sample a plan "
-                    "for the context (a random valid one by default), execute it on the "
-                    "simulated Panda and write the run folder.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    p.add_argument("scenario", choices=scenario_names(), metavar="SCENARIO",
-                   help=f"one of {', '.join(scenario_names())}")
-    p.add_argument("--context", type=float, nargs="+", default=None, metavar="X",
-                   help="context values (m), e.g. plate x y z then mouth x y z for feeding")
-    p.add_argument("--mode", choices=PLAN_MODES, default="writhe-mean",
-                   help="sampling mode of the plan")
-    p.add_argument("--beta", type=float, default=0.5, help="writhe scale of the tempered mode")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="run folder (default runs/SCENARIO)")
-    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of every random draw")
-    p.add_argument("--solver", default="daqp", choices=("daqp", "osqp", "proxqp"),
-                   help="QP solver of the differential IK")
-    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-    p.set_defaults(func=_cli)
-    return p
-
-
-def _cli(args: argparse.Namespace) -> int:
-    out = args.out or Path("runs") / args.scenario
-    try:
-        run = run_scenario(args.scenario, args.context, args.mode, out, args.seed, args.beta,
-                           ExecutorSettings(solver=args.solver), plots=not args.no_plots)
-    except (ScenarioError, ModelError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    s = run.result.summary
-    print(f"{args.scenario}: status {s['status']}" + (f" ({s['message']})" if s.get("message")
-                                                       else ""))
-    for key in ("tracking_rms_mm", "tracking_max_mm", "planned_msa", "executed_msa",
-                "time_scaling", "n_limit_violations"):
-        value = s.get(key)
-        print(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")
-    print(f"outputs in {out}/")
-    return 0 if run.result.ok else 1
