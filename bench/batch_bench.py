@@ -26,8 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from executor.plan import circle_plan  # noqa: E402
 from executor.settings import ExecutorSettings  # noqa: E402
-from scenarios.batch import run_batch  # noqa: E402
-from scenarios.batch_tables import without_timing  # noqa: E402
+from scenarios.batch.runner import run_batch  # noqa: E402
+from scenarios.batch.tables import without_timing  # noqa: E402
 
 TARGET_SPEEDUP = 1.7
 N_PLANS = 8

@@ -31,7 +31,7 @@ import numpy as np
 
 from executor.settings import ExecutorSettings
 from model import WritheProMP, diversity, mean_squared_acceleration
-from scenarios.batch import run_batch
+from scenarios.batch.runner import run_batch
 from scenarios.experiment_io import markdown_table, pyplot, save_figure, write_json
 from scenarios.pipeline.fit import fit_scenario_model
 from scenarios.pipeline.plans import plan_from_samples

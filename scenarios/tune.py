@@ -38,7 +38,7 @@ from pathlib import Path
 
 from executor.errors import ExecutorError
 from executor.plan import load_plan
-from scenarios.batch import BACKENDS
+from scenarios.batch.runner import BACKENDS
 from scenarios.errors import ScenarioInputError
 from scenarios.tune_report import report
 from scenarios.tune_space import tuning_settings

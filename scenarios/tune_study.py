@@ -19,7 +19,7 @@ from tqdm.auto import tqdm
 from executor.errors import ExecutorError
 from executor.plan import Plan
 from executor.settings import ExecutorSettings
-from scenarios.batch import BACKENDS, check_jobs, run_batch
+from scenarios.batch.runner import BACKENDS, check_jobs, run_batch
 from scenarios.errors import ScenarioInputError
 from scenarios.tune_space import default_params, suggest_settings, tuning_settings
 

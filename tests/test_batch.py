@@ -16,14 +16,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-import scenarios.batch as batch
+import scenarios.batch.worker as worker
 from controllers.panda import PandaModel
 from executor.errors import PlanError
 from executor.loop import execute
 from executor.plan import Plan, circle_plan
 from executor.settings import ExecutorSettings
-from scenarios.batch import main, run_batch, spawned_seed
-from scenarios.batch_tables import TIMING_KEYS, summaries_frame, without_timing
+from scenarios.batch.runner import run_batch, spawned_seed
+from scenarios.batch.tables import TIMING_KEYS, summaries_frame, without_timing
+from scenarios.cli.app import main as scenarios_main
 from scenarios.errors import ScenarioInputError
 from scenarios.scene_io import scene_boxes
 
@@ -131,7 +132,7 @@ def test_an_exception_in_one_execution_does_not_stop_the_batch(monkeypatch, plan
             raise RuntimeError("simulator exploded")
         return Result(plan)
 
-    monkeypatch.setattr(batch, "execute", fake_execute)
+    monkeypatch.setattr(worker, "execute", fake_execute)
     summaries = run_batch(plans, SETTINGS, backend="serial", progress=False)
     assert len(calls) == len(plans)
     assert [s["status"] for s in summaries] == ["ok", "crashed", "ok", "ok"]
@@ -181,7 +182,7 @@ def test_cli_writes_the_summary_table(tmp_path, plans, capsys):
         plan.to_csv(tmp_path / name)
         files.append(str(tmp_path / name))
     out = tmp_path / "out"
-    code = main([*files, "--jobs", "1", "--backend", "serial", "--out", str(out),
+    code = scenarios_main(["batch", *files, "--jobs", "1", "--backend", "serial", "--out", str(out),
                  "--no-progress", "--seed", "3"])
     assert code == 1  # one plan stopped on a fault
     table = pd.read_parquet(out / "batch.parquet")
@@ -193,8 +194,9 @@ def test_cli_writes_the_summary_table(tmp_path, plans, capsys):
     np.testing.assert_allclose(csv["executed_msa"], table["executed_msa"])
     assert (out / "run_0000" / "log.parquet").is_file()
     assert "unreachable" in capsys.readouterr().out
-    assert main([files[0], "--backend", "serial", "--out", str(out), "--no-progress"]) == 0
-    assert main([str(tmp_path / "nope.csv"), "--out", str(out)]) == 2
+    assert scenarios_main(["batch", files[0], "--backend", "serial", "--out", str(out),
+                           "--no-progress"]) == 0
+    assert scenarios_main(["batch", str(tmp_path / "nope.csv"), "--out", str(out)]) == 2
 
 
 def test_summaries_frame_flattens_and_orders_columns():
@@ -209,14 +211,14 @@ def test_summaries_frame_flattens_and_orders_columns():
 
 
 def test_module_entry_point_runs_in_worker_processes(tmp_path, plans):
-    """``python -m scenarios.batch`` runs this file as ``__main__``; its workers must still find
-    the function they execute (the plans fault at once: only the machinery is timed)."""
+    """``python -m scenarios batch`` in a process of its own: its workers find the function they
+    execute (the plans fault at once: only the machinery is timed)."""
     files = []
     for i in range(2):
         plans[1].to_csv(tmp_path / f"far{i}.csv")
         files.append(str(tmp_path / f"far{i}.csv"))
     out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "scenarios.batch", *files, "--jobs", "2",
+    proc = subprocess.run([sys.executable, "-m", "scenarios", "batch", *files, "--jobs", "2",
                            "--backend", "joblib", "--out", str(out), "--no-progress"],
                           cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 1, proc.stderr

@@ -14,53 +14,36 @@ dict per plan, in input order, whatever the backend and the number of jobs:
 
 Each execution is a pure function of its plan and settings (the simulator, the QP and ruckig are
 deterministic), so the summaries do not depend on the backend or the number of jobs, except for
-the wall-clock measurements listed in :data:`TIMING_KEYS`. A plan that faults yields the
-executor's fault summary; one whose execution raises yields a ``"crashed"`` summary with the
-exception's message: neither stops the batch.
+the wall-clock measurements listed in :data:`scenarios.batch.tables.TIMING_KEYS`. A plan that
+faults yields the executor's fault summary; one whose execution raises yields a ``"crashed"``
+summary with the exception's message: neither stops the batch.
 
-``python -m scenarios.batch PLAN_FILES... --jobs 2 --backend joblib --out DIR`` writes one run
+``python -m scenarios batch PLAN_FILES... --jobs 2 --backend joblib --out DIR`` writes one run
 folder per plan and ``DIR/batch.parquet`` and ``DIR/batch.csv``, one row per plan.
 
-The backends' runners are in :mod:`scenarios.batch_backends`, the summary tables in
-:mod:`scenarios.batch_tables` and the reading of ``--scene`` files in :mod:`scenarios.scene_io`.
+The function every worker runs is :func:`scenarios.batch.worker.run_item`, the backends'
+runners are in :mod:`scenarios.batch.backends` and the summary tables in
+:mod:`scenarios.batch.tables`.
 """
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
-import functools
-import logging
 import os
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 from tqdm.auto import tqdm
 
-from controllers.panda import PandaModel
-from executor.errors import ExecutorError, PlanError
-from executor.loop import execute
+from executor.errors import PlanError
 from executor.plan import Plan, load_plan
 from executor.settings import ExecutorSettings
-from scenarios.batch_backends import CRASHED, Item, ray_cluster, run_joblib, run_ray
-from scenarios.batch_tables import (
-    TIMING_KEYS,
-    summaries_frame,
-    without_timing,
-    write_batch_table,
-)
+from scenarios.batch.backends import run_joblib, run_ray
+from scenarios.batch.worker import run_item
 from scenarios.errors import ScenarioInputError
-from scenarios.scene_io import read_scene, scene_boxes
-
-# Public names, with those of the split-off modules that callers import from here.
-__all__ = ["BACKENDS", "CRASHED", "EXIT_BAD_INPUT", "EXIT_FAULT", "EXIT_OK", "TIMING_KEYS",
-           "build_parser", "check_jobs", "main", "run_batch", "scene_boxes", "spawned_seed",
-           "summaries_frame", "without_timing", "write_batch_table"]
 
 BACKENDS = ("joblib", "ray", "serial")
-EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
 
 
 def run_batch(plans: Sequence[Plan | str | Path],
@@ -125,7 +108,7 @@ def run_batch(plans: Sequence[Plan | str | Path],
     elif backend == "ray":
         results = run_ray(items, jobs)
     else:
-        results = map(_run_item, items)
+        results = map(run_item, items)
     summaries: list[dict | None] = [None] * len(items)
     with tqdm(total=len(items), desc="batch", unit="run", disable=not progress) as bar:
         for index, summary in results:
@@ -147,34 +130,6 @@ def spawned_seed(seed: int, index: int) -> int:
     """
     child = np.random.SeedSequence(int(seed), spawn_key=(int(index),))
     return int(child.generate_state(1, dtype=np.uint32)[0])
-
-
-# -- execution --------------------------------------------------------------------------------
-
-
-@functools.cache
-def _robot() -> PandaModel:
-    """One Pinocchio model per worker process (loading one takes tens of ms)."""
-    return PandaModel()
-
-
-def _run_item(item: Item) -> tuple[int, dict]:
-    """Execute one plan; an exception becomes a ``"crashed"`` summary, never escapes."""
-    index, plan, settings, run_dir = item
-    try:
-        summary = dict(execute(plan, settings, run_dir, robot=_robot()).summary)
-    except Exception as exc:  # one broken execution must not take the batch down with it
-        logging.getLogger(__name__).warning("%s: execution raised %s: %s", plan.source,
-                                            type(exc).__name__, exc)
-        summary = {"status": CRASHED, "complete": False,
-                   "message": f"{type(exc).__name__}: {exc}",
-                   "plan": {"source": plan.source, "n_points": plan.n_points,
-                            "duration_s": plan.duration,
-                            "oriented": plan.orientation is not None},
-                   "seed": settings.seed}
-    summary["batch_index"] = index
-    summary["run_dir"] = run_dir
-    return index, summary
 
 
 # -- input checks -----------------------------------------------------------------------------
@@ -215,66 +170,3 @@ def _settings_per_plan(settings: object, n: int) -> list[ExecutorSettings]:
         raise ScenarioInputError(f"got {len(settings)} settings for {n} plans; pass one "
                                  "ExecutorSettings for all or exactly one per plan")
     return list(settings)
-
-
-# -- command line -----------------------------------------------------------------------------
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The ``python -m scenarios.batch`` parser."""
-    defaults = ExecutorSettings()
-    p = argparse.ArgumentParser(
-        prog="python -m scenarios.batch",
-        description="Execute many plan files on the simulated Panda in parallel; write one run "
-                    "folder per plan and DIR/batch.parquet and DIR/batch.csv of the summaries.",
-        epilog="Exit status: 0 all ok, 1 some plan stopped on a fault, 2 bad input.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    p.add_argument("plans", nargs="+", type=Path, metavar="PLAN_FILE",
-                   help="plan files (.csv with t,x,y,z[,qx,qy,qz,qw] or .npz)")
-    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument("--jobs", type=int, default=1, help="executions in parallel (-1: all CPUs)")
-    p.add_argument("--backend", choices=BACKENDS, default="joblib")
-    p.add_argument("--ray-address", default=None, metavar="ADDRESS",
-                   help="join this Ray cluster (e.g. 'auto' or 'ray://head:10001') instead of "
-                        "starting a local instance")
-    p.add_argument("--seed", type=int, default=defaults.seed,
-                   help="base seed; plan i gets a seed spawned from it")
-    p.add_argument("--solver", default=defaults.solver, help="QP solver (daqp, osqp, proxqp)")
-    p.add_argument("--rate", type=float, default=defaults.rate_hz, help="control rate (Hz)")
-    p.add_argument("--noise", type=float, default=defaults.measurement_noise_std,
-                   help="joint position measurement noise std (rad)")
-    p.add_argument("--scene", type=Path, default=None, metavar="JSON",
-                   help="JSON list of boxes {half_extents, position, rgba} (m); a scenario's "
-                        "scene() boxes are accepted too")
-    p.add_argument("--plots", action="store_true", help="write PNG plots into each run folder")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    return p
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the batch CLI; returns the exit status."""
-    args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.ERROR, format="%(levelname)s %(name)s: %(message)s")
-    try:
-        scene = () if args.scene is None else read_scene(args.scene)
-        settings = ExecutorSettings(seed=args.seed, solver=args.solver, rate_hz=args.rate,
-                                    measurement_noise_std=args.noise, scene=scene,
-                                    plots=args.plots)
-        with ray_cluster(args.ray_address if args.backend == "ray" else None):
-            summaries = run_batch(args.plans, settings, jobs=args.jobs, backend=args.backend,
-                                  out_dir=args.out, progress=not args.no_progress)
-    except (ExecutorError, ScenarioInputError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    parquet, csv = write_batch_table(summaries, args.out)
-    frame = summaries_frame(summaries)
-    shown = [c for c in ("batch_index", "status", "tracking_rms_mm", "executed_msa",
-                         "time_scaling", "plan.source") if c in frame.columns]
-    print(frame[shown].to_string(index=False))
-    print(f"summaries: {parquet} and {csv}")
-    return EXIT_OK if all(s["status"] == "ok" for s in summaries) else EXIT_FAULT
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,51 @@
+"""One item of a batch executed in a worker: :func:`run_item`, the function every backend runs.
+
+It lives in its own importable module, so joblib's and Ray's workers find it by name whatever
+module the launching process runs as ``__main__``.
+"""
+
+from __future__ import annotations
+
+import functools
+import logging
+
+from controllers.panda import PandaModel
+from executor.loop import execute
+from executor.plan import Plan
+from executor.settings import ExecutorSettings
+
+CRASHED = "crashed"
+
+#: One work item: (index in the batch, plan, settings, run folder or None).
+Item = tuple[int, Plan, ExecutorSettings, str | None]
+
+
+@functools.cache
+def _robot() -> PandaModel:
+    """One Pinocchio model per worker process (loading one takes tens of ms)."""
+    return PandaModel()
+
+
+def run_item(item: Item) -> tuple[int, dict]:
+    """Execute one plan; an exception becomes a ``"crashed"`` summary, never escapes."""
+    index, plan, settings, run_dir = item
+    try:
+        summary = dict(execute(plan, settings, run_dir, robot=_robot()).summary)
+    except Exception as exc:  # one broken execution must not take the batch down with it
+        logging.getLogger(__name__).warning("%s: execution raised %s: %s", plan.source,
+                                            type(exc).__name__, exc)
+        return crashed_summary(item, exc)
+    summary["batch_index"] = index
+    summary["run_dir"] = run_dir
+    return index, summary
+
+
+def crashed_summary(item: Item, exc: BaseException) -> tuple[int, dict]:
+    """``(index, summary)`` of an item whose execution raised ``exc`` or whose worker died."""
+    index, plan, settings, run_dir = item
+    return index, {"status": CRASHED, "complete": False,
+                   "message": f"{type(exc).__name__}: {exc}",
+                   "plan": {"source": plan.source, "n_points": plan.n_points,
+                            "duration_s": plan.duration,
+                            "oriented": plan.orientation is not None},
+                   "seed": settings.seed, "batch_index": index, "run_dir": run_dir}
