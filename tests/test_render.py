@@ -15,11 +15,12 @@ from controllers.panda_description import ARM_JOINT_NAMES, panda_urdf_path
 from executor.loop import execute
 from executor.plan import circle_plan
 from executor.settings import ExecutorSettings
-from scenarios.camera import Camera
+from scenarios.cli.app import main as scenarios_main
 from scenarios.errors import ScenarioInputError
-from scenarios.render import framed_camera, main, render_frames, render_run
-from scenarios.render_stage import path_markers
-from scenarios.replay import frame_ticks, load_replay
+from scenarios.render.camera import Camera
+from scenarios.render.gif import framed_camera, render_frames, render_run
+from scenarios.render.replay import frame_ticks, load_replay
+from scenarios.render.stage import path_markers
 
 WIDTH, HEIGHT, FPS = 320, 240, 10
 
@@ -171,9 +172,9 @@ def test_bad_input_is_rejected(run_dir, tmp_path):
 
 def test_cli(run_dir, tmp_path, capsys):
     out = tmp_path / "cli.gif"
-    assert main([str(run_dir), "--out", str(out), "--fps", "5", "--width", "64",
-                 "--height", "48"]) == 0
+    assert scenarios_main(["render", str(run_dir), "--out", str(out), "--fps", "5", "--width",
+                           "64", "--height", "48"]) == 0
     with Image.open(out) as im:
         assert im.size == (64, 48) and im.n_frames > 1
     assert "frames" in capsys.readouterr().out
-    assert main([str(tmp_path / "missing")]) == 2
+    assert scenarios_main(["render", str(tmp_path / "missing")]) == 2

@@ -11,11 +11,11 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 
-from scenarios.cli import batch, figures
+from scenarios.cli import batch, figures, render
 from scenarios.cli.contract import BAD_INPUT_ERRORS, EPILOG, Parser, report_bad_input
 
 #: The command modules, in the order ``--help`` lists them.
-COMMANDS = (batch, figures)
+COMMANDS = (batch, render, figures)
 
 
 def build_parser() -> Parser:

@@ -8,16 +8,14 @@ green spheres, which the renderer hides correctly behind the arm (PyBullet's deb
 not rendered by TinyRenderer); the executed TCP path so far is drawn over the image in red with
 Pillow, with the time and phase. Pillow writes the GIF.
 
-``python -m scenarios.render RUN_DIR`` writes ``RUN_DIR/run.gif``.
+``python -m scenarios render RUN_DIR`` writes ``RUN_DIR/run.gif``.
 
-The camera is in :mod:`scenarios.camera`, the reading of the run folder in
-:mod:`scenarios.replay` and the PyBullet scene in :mod:`scenarios.render_stage`.
+The camera is in :mod:`scenarios.render.camera`, the reading of the run folder in
+:mod:`scenarios.render.replay` and the PyBullet scene in :mod:`scenarios.render.stage`.
 """
 
 from __future__ import annotations
 
-import argparse
-import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -25,17 +23,11 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw
 
-from executor.errors import ExecutorError
 from executor.sim import SceneBox
-from scenarios.camera import Camera
 from scenarios.errors import ScenarioInputError
-from scenarios.render_stage import FLOOR_RGBA, PLAN_RGBA, Stage, path_markers
-from scenarios.replay import RunReplay, frame_ticks, load_replay
-
-# Public names, with those of the split-off modules that callers import from here.
-__all__ = ["FLOOR_RGBA", "PLAN_RGBA", "TRAIL_RGB", "Camera", "RunReplay", "build_parser",
-           "frame_ticks", "framed_camera", "load_replay", "main", "path_markers",
-           "render_frames", "render_run"]
+from scenarios.render.camera import Camera
+from scenarios.render.replay import RunReplay, frame_ticks, load_replay
+from scenarios.render.stage import Stage
 
 TRAIL_RGB = (220, 30, 30)
 _MAX_SIZE = 4096  # pixels, per side
@@ -142,44 +134,3 @@ def render_run(run_dir: str | Path, out: str | Path = "run.gif", fps: float = 10
     images[0].save(path, save_all=True, append_images=images[1:], duration=1000.0 / fps,
                    loop=0)
     return path
-
-
-def build_parser() -> argparse.ArgumentParser:
-    """The ``python -m scenarios.render`` parser."""
-    defaults = Camera()
-    p = argparse.ArgumentParser(
-        prog="python -m scenarios.render",
-        description="Replay a run folder's joint trajectory headless (PyBullet TinyRenderer) "
-                    "and write a GIF with the planned (green) and executed (red) TCP paths.",
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
-    )
-    p.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="run folder (log.parquet)")
-    p.add_argument("--out", type=Path, default=Path("run.gif"),
-                   help="GIF file (relative: inside RUN_DIR)")
-    p.add_argument("--fps", type=float, default=10.0, help="frames per second")
-    p.add_argument("--speed", type=float, default=1.0, help="playback speed / real time")
-    p.add_argument("--width", type=int, default=320, help="pixels")
-    p.add_argument("--height", type=int, default=240, help="pixels")
-    p.add_argument("--distance", type=float, default=defaults.distance, help="camera (m)")
-    p.add_argument("--yaw", type=float, default=defaults.yaw_deg, help="camera yaw (deg)")
-    p.add_argument("--pitch", type=float, default=defaults.pitch_deg, help="camera pitch (deg)")
-    return p
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """Run the render CLI; returns the exit status (0 written, 2 bad input)."""
-    args = build_parser().parse_args(argv)
-    camera = Camera(distance=args.distance, yaw_deg=args.yaw, pitch_deg=args.pitch)
-    try:
-        path = render_run(args.run_dir, args.out, args.fps, args.width, args.height,
-                          speed=args.speed, camera=camera)
-    except (ScenarioInputError, ExecutorError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    with Image.open(path) as gif:
-        print(f"{path}: {gif.n_frames} frames, {gif.size[0]}x{gif.size[1]} pixels")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

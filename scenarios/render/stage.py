@@ -8,7 +8,7 @@ import numpy as np
 import pybullet as pb
 
 from controllers.panda import ARM_JOINT_NAMES, panda_urdf_path
-from scenarios.replay import RunReplay
+from scenarios.render.replay import RunReplay
 
 PLAN_RGBA = (0.1, 0.7, 0.2, 1.0)
 FLOOR_RGBA = (0.86, 0.88, 0.92, 1.0)
