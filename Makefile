@@ -26,8 +26,8 @@ bench: $(STAMP)
 
 # The README's experiment tables and docs/ figures.
 figures: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m scenarios.msa_table --scenario all --samples 1000 --execute 10 --jobs 2 --out $(OUT)/msa_table
-	MPLBACKEND=Agg $(BIN)/python -m scenarios.reps_learning --scenario feeding --out $(OUT)/reps/feeding
+	MPLBACKEND=Agg $(BIN)/python -m scenarios msa-table --scenario all --samples 1000 --execute 10 --jobs 2 --out $(OUT)/msa_table
+	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --scenario feeding --out $(OUT)/reps/feeding
 	cp $(OUT)/reps/feeding/reps_curves.png docs/reps_curves_feeding.png
 
 lint: $(STAMP)

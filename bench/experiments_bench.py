@@ -20,9 +20,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench.timing import median_time  # noqa: E402
-from scenarios.msa_table import DEFAULT_BETAS, mode_list, msa_table  # noqa: E402
+from scenarios.experiments.msa_table import DEFAULT_BETAS, mode_list, msa_table  # noqa: E402
+from scenarios.experiments.reps_learning import Task, learn  # noqa: E402
 from scenarios.pipeline.fit import fit_scenario_model  # noqa: E402
-from scenarios.reps_learning import Task, learn  # noqa: E402
 from scenarios.tasks.registry import get_scenario  # noqa: E402
 
 

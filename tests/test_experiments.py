@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from scenarios.msa_table import PAPER, mode_list, msa_table
-from scenarios.reps_learning import reps_experiment
+from scenarios.experiments.msa_table import PAPER, mode_list, msa_table
+from scenarios.experiments.reps_learning import reps_experiment
 from scenarios.tasks.registry import scenario_names
 
 

@@ -4,11 +4,12 @@ import json
 
 import pytest
 
-from scenarios.quickstart import main
+from scenarios.cli.app import main
+from scenarios.experiments.quickstart import quickstart
 
 
 def test_quickstart_reports_two_turns_of_writhe(tmp_path):
-    report = main(["--out", str(tmp_path), "--seed", "0"])
+    report = quickstart(tmp_path, seed=0)
     # Two turns around a segment much longer than the helix: the GLI is close to 2 (finite
     # axis: h / sqrt(h^2 + r^2) per end, ~0.99 each here).
     assert report["mean_trajectory_writhe_vs_axis"] == pytest.approx(2.0, abs=0.05)
@@ -16,3 +17,10 @@ def test_quickstart_reports_two_turns_of_writhe(tmp_path):
     assert report["reconstruction_rms_mm"] < 1.0
     assert json.loads((tmp_path / "report.json").read_text()) == report
     assert (tmp_path / "quickstart.png").stat().st_size > 0
+
+
+def test_quickstart_command_prints_the_report(tmp_path, capsys):
+    assert main(["quickstart", "--out", str(tmp_path), "--seed", "0"]) == 0
+    out = capsys.readouterr().out
+    assert "mean_trajectory_writhe_vs_axis" in out and str(tmp_path) in out
+    assert json.loads((tmp_path / "report.json").read_text())["n_demos"] == 20

@@ -20,10 +20,15 @@ from controllers.settings import IKSettings
 from executor.loop import execute
 from executor.plan import circle_plan, load_plan
 from executor.settings import ExecutorSettings
+from scenarios.cli.app import main as scenarios_main
 from scenarios.errors import ScenarioInputError
-from scenarios.tune import main
-from scenarios.tune_space import SEARCH_SPACE, default_params, settings_from_params, tuning_settings
-from scenarios.tune_study import (
+from scenarios.experiments.tuning.space import (
+    SEARCH_SPACE,
+    default_params,
+    settings_from_params,
+    tuning_settings,
+)
+from scenarios.experiments.tuning.study import (
     OBJECTIVES,
     make_sampler,
     open_study,
@@ -45,8 +50,8 @@ def plan_file(tmp_path_factory):
 @pytest.fixture(scope="module")
 def cli_run(plan_file, tmp_path_factory):
     out = tmp_path_factory.mktemp("tune")
-    code = main(["--trials", "4", "--plan", str(plan_file), "--out", str(out), "--seed", "0",
-                 "--no-progress"])
+    code = scenarios_main(["tune", "--trials", "4", "--plan", str(plan_file), "--out", str(out),
+                           "--seed", "0", "--no-progress"])
     return code, out
 
 
@@ -169,8 +174,8 @@ def test_defaults_are_the_first_trial_and_their_objectives_are_the_executors(cli
 
 def test_a_shared_storage_resumes_the_study(cli_run, plan_file):
     _, out = cli_run
-    assert main(["--trials", "1", "--plan", str(plan_file), "--out", str(out), "--seed", "5",
-                 "--no-progress"]) == 0
+    assert scenarios_main(["tune", "--trials", "1", "--plan", str(plan_file), "--out", str(out),
+                           "--seed", "5", "--no-progress"]) == 0
     study = optuna.load_study(study_name="controller", storage=f"sqlite:///{out / 'study.db'}")
     assert len(study.trials) == 5
     assert sum(bool(t.user_attrs.get("defaults")) for t in study.trials) == 1
@@ -202,8 +207,10 @@ def test_bad_tuning_input(plan_file, tmp_path):
         make_sampler("random", 0)
     with pytest.raises(ScenarioInputError, match="storage|study"):
         open_study("nosuchdb://nowhere", "x", make_sampler("tpe", 0))
-    assert main(["--trials", "0", "--plan", str(plan_file), "--out", str(tmp_path)]) == 2
-    assert main(["--plan", str(tmp_path / "none.csv"), "--out", str(tmp_path)]) == 2
+    assert scenarios_main(["tune", "--trials", "0", "--plan", str(plan_file),
+                           "--out", str(tmp_path)]) == 2
+    assert scenarios_main(["tune", "--plan", str(tmp_path / "none.csv"),
+                           "--out", str(tmp_path)]) == 2
 
 
 def test_nsga2_sampler_runs_a_study(plan_file, tmp_path):

@@ -11,11 +11,11 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 
-from scenarios.cli import batch, figures, render
-from scenarios.cli.contract import BAD_INPUT_ERRORS, EPILOG, Parser, report_bad_input
+from scenarios.cli import batch, figures, msa_table, quickstart, render, reps, tune
+from scenarios.cli.contract import BAD_INPUT_ERRORS, EPILOG, EXIT_OK, Parser, report_bad_input
 
 #: The command modules, in the order ``--help`` lists them.
-COMMANDS = (batch, render, figures)
+COMMANDS = (msa_table, reps, quickstart, tune, batch, render, figures)
 
 
 def build_parser() -> Parser:
@@ -35,8 +35,15 @@ def build_parser() -> Parser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Parse ``argv`` (default ``sys.argv[1:]``), run the command, return the exit status."""
-    args = build_parser().parse_args(argv)
+    """Parse ``argv`` (default ``sys.argv[1:]``), run the command, return the exit status.
+
+    Also ``--help`` and a refused option value return their status (0 and 2) instead of
+    exiting, so callers and tests see one contract.
+    """
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as stop:  # argparse exits after --help or a one-line error
+        return EXIT_OK if stop.code is None else int(stop.code)
     logging.basicConfig(level=getattr(args, "log_level", logging.WARNING),
                         format="%(levelname)s %(name)s: %(message)s")
     try:

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Callable
 
 
 def _number(text: str, kind: type) -> int | float:
@@ -21,20 +22,22 @@ def _number(text: str, kind: type) -> int | float:
     return value
 
 
-def positive_int(text: str) -> int:
-    """An integer >= 1 (a count)."""
-    value = _number(text, int)
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text}")
-    return value
+def integer_at_least(minimum: int) -> Callable[[str], int]:
+    """The type of a count: an integer >= ``minimum``."""
+
+    def count(text: str) -> int:
+        value = _number(text, int)
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text}")
+        return value
+
+    return count
 
 
-def non_negative_int(text: str) -> int:
-    """An integer >= 0 (a count that may be zero)."""
-    value = _number(text, int)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text}")
-    return value
+positive_int = integer_at_least(1)
+non_negative_int = integer_at_least(0)
+#: Sample sizes whose spread is measured (diversity, a REPS update) need two draws at least.
+sample_size = integer_at_least(2)
 
 
 def seed(text: str) -> int:

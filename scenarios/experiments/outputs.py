@@ -1,4 +1,7 @@
-"""Shared plumbing of the experiments: output folders, JSON, Markdown tables, figure saving."""
+"""Shared plumbing of the experiments: JSON that numpy values survive, Markdown tables.
+
+Figures are written with :func:`scenarios.figures.canvas.save_png`.
+"""
 
 from __future__ import annotations
 
@@ -44,23 +47,3 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[object]]) -> s
     lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
     lines += ["| " + " | ".join(cell(v) for v in row) + " |" for row in rows]
     return "\n".join(lines)
-
-
-def save_figure(fig, path: Path) -> Path:
-    """Save a matplotlib figure as PNG and close it."""
-    import matplotlib.pyplot as plt
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
-
-
-def pyplot():
-    """matplotlib.pyplot on the headless Agg backend."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt

@@ -1,21 +1,22 @@
 """Model-only quick look: fit a ProMP to a synthetic helix demo set and measure its writhe.
 
-Run with ``python -m scenarios.quickstart --out DIR``. It needs no robot: it fits a ProMP to
+Run with ``python -m scenarios quickstart --out DIR``. It needs no robot: it fits a ProMP to
 noisy helical demonstrations that curl around the z axis, computes the curvature of the mean
-trajectory (Eqs. 4-7) and its writhe against the helix axis (Eqs. 8-10), prints a short report
-and writes ``quickstart.png``.
+trajectory (Eqs. 4-7) and its writhe against the helix axis (Eqs. 8-10), and writes the report
+(``report.json``) and ``quickstart.png``.
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from model.promp import ProMP
 from model.writhe import gli_matrix
+from scenarios.figures.canvas import save_png
 
 
 def helix_demos(
@@ -35,12 +36,10 @@ def helix_demos(
     return times, demos
 
 
-def main(argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", type=Path, default=Path("runs/quickstart"), help="output folder")
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random draw")
-    args = parser.parse_args(argv)
-    rng = np.random.default_rng(args.seed)
+def quickstart(out: str | Path, seed: int = 0) -> dict:
+    """Fit, measure, write ``out/report.json`` and ``out/quickstart.png``; return the report."""
+    out = Path(out)
+    rng = np.random.default_rng(seed)
 
     times, demos = helix_demos(20, rng)
     promp = ProMP(n_basis=20).fit(demos, times)
@@ -59,22 +58,14 @@ def main(argv: list[str] | None = None) -> dict:
         "expected_writhe_two_turns": 2.0,
         "mean_squared_acceleration_m2_s4": float(np.mean(np.sum(mean_acc**2, axis=-1))),
     }
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "report.json").write_text(json.dumps(report, indent=2))
-    _plot(demos, mean_pos, curv.centers, axis[0], args.out / "quickstart.png")
-    for key, value in report.items():
-        print(f"{key:>34}: {value:.4g}" if isinstance(value, float) else f"{key:>34}: {value}")
-    print(f"outputs in {args.out}/ (report.json, quickstart.png)")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "report.json").write_text(json.dumps(report, indent=2))
+    _plot(demos, mean_pos, curv.centers, axis[0], out / "quickstart.png")
     return report
 
 
 def _plot(demos, mean_pos, centers, axis, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig = plt.figure(figsize=(6, 5))
+    fig = Figure(figsize=(6, 5))
     ax = fig.add_subplot(projection="3d")
     for demo in demos:
         ax.plot(*demo.T, color="goldenrod", lw=0.6, alpha=0.6)
@@ -84,9 +75,4 @@ def _plot(demos, mean_pos, centers, axis, path: Path) -> None:
     ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
     ax.legend(loc="upper left", fontsize=7)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-if __name__ == "__main__":
-    main()
+    save_png(fig, path, dpi=120)

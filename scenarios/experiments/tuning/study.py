@@ -21,7 +21,7 @@ from executor.plan import Plan
 from executor.settings import ExecutorSettings
 from scenarios.batch.runner import BACKENDS, check_jobs, run_batch
 from scenarios.errors import ScenarioInputError
-from scenarios.tune_space import default_params, suggest_settings, tuning_settings
+from scenarios.experiments.tuning.space import default_params, suggest_settings, tuning_settings
 
 OBJECTIVES = ("tracking_rms_mm", "executed_msa")
 SAMPLERS = ("tpe", "nsga2")

@@ -1,7 +1,7 @@
 """REPS learning of a new goal (Eq. (23), Fig. 16), with and without writhe modulation.
 
-``python -m scenarios.reps_learning --scenario feeding [--updates 10] [--samples 20]
-[--repetitions 10] [--execute] [--out DIR]``
+``python -m scenarios reps --scenario feeding [--updates 10] [--samples 20] [--repetitions 10]
+[--execute] [--out DIR]``
 
 The scenario's model is learned without context (as in the paper's experiment); a new goal G is
 set (feeding: a plate position drawn from the valid range; context-free scenarios: the mean
@@ -29,22 +29,23 @@ Outputs: ``reps.json``, ``reps.md``, ``reps_curves.png`` in ``--out``.
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
 from model import WritheProMP, mean_squared_acceleration
 from model.gaussian import Gaussian
 from model.reps import reps_update
 from model.writhe_joint import WritheJoint
-from scenarios.experiment_io import markdown_table, pyplot, save_figure, write_json
+from scenarios.experiments.outputs import markdown_table, write_json
+from scenarios.figures.canvas import save_png
 from scenarios.pipeline.fit import fit_scenario_model
 from scenarios.pipeline.plans import plan_from_samples
-from scenarios.tasks.registry import get_scenario, scenario_names
+from scenarios.tasks.registry import get_scenario
 
 DEFAULT_MODES = ("baseline", "writhe", "writhe-mean", "tempered")
 _SCALE = {"writhe": 1.0, "writhe-mean": 0.0}
@@ -215,8 +216,8 @@ def to_markdown(result: dict) -> str:
 
 def plot_curves(curves: dict[str, np.ndarray], path: Path, title: str) -> Path:
     """Mean reward per update with a band of two standard deviations (Fig. 16)."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 4))
+    fig = Figure(figsize=(6.5, 4))
+    ax = fig.add_subplot()
     for label, c in curves.items():
         x = np.arange(c.shape[1])
         m, s = c.mean(axis=0), c.std(axis=0)
@@ -225,35 +226,4 @@ def plot_curves(curves: dict[str, np.ndarray], path: Path, title: str) -> Path:
     ax.set(xlabel="policy update", ylabel="mean reward (Eq. 23)", title=title)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    return save_figure(fig, path)
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m scenarios.reps_learning", description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--scenario", default="feeding", choices=scenario_names())
-    parser.add_argument("--modes", nargs="+", default=list(DEFAULT_MODES),
-                        choices=DEFAULT_MODES)
-    parser.add_argument("--beta", type=float, default=0.5, help="writhe scale of tempered")
-    parser.add_argument("--updates", type=int, default=10)
-    parser.add_argument("--samples", type=int, default=20, help="rollouts per update")
-    parser.add_argument("--repetitions", type=int, default=10)
-    parser.add_argument("--epsilon", type=float, default=0.5, help="KL bound (nats)")
-    parser.add_argument("--msa-weight", type=float, default=None,
-                        help="lambda of Eq. (23); default: calibrated on the initial samples")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--execute", action="store_true",
-                        help="score executed trajectories (one simulation per rollout)")
-    parser.add_argument("--out", type=Path, default=Path("runs/reps"))
-    args = parser.parse_args(argv)
-    res = reps_experiment(args.scenario, args.modes, args.beta, args.updates, args.samples,
-                          args.repetitions, args.epsilon, args.msa_weight, args.seed,
-                          args.execute, args.out)
-    print(to_markdown(res))
-    print(f"outputs in {args.out}/ (reps.json, reps.md, reps_curves.png)")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+    return save_png(fig, path)

@@ -1,6 +1,6 @@
 """The MSA table of Sect. 4, for every sampling mode, planned and executed.
 
-``python -m scenarios.msa_table --scenario NAME --samples 1000 [--execute K] [--json]``
+``python -m scenarios msa-table --scenario NAME --samples 1000 [--execute K] [--json]``
 
 For ``--samples`` random situations (a context drawn per sample from the scenario's valid
 range; none for context-free scenarios) one trajectory is sampled in every mode: ``baseline``
@@ -22,20 +22,22 @@ Outputs in ``--out`` (default ``runs/msa_table/NAME``): ``msa_table.json``, ``ms
 
 from __future__ import annotations
 
-import argparse
 import logging
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from matplotlib.figure import Figure
 
 from executor.settings import ExecutorSettings
 from model import WritheProMP, diversity, mean_squared_acceleration
 from scenarios.batch.runner import run_batch
-from scenarios.experiment_io import markdown_table, pyplot, save_figure, write_json
+from scenarios.errors import ScenarioInputError
+from scenarios.experiments.outputs import markdown_table, write_json
+from scenarios.figures.canvas import save_png
 from scenarios.pipeline.fit import fit_scenario_model
 from scenarios.pipeline.plans import plan_from_samples
-from scenarios.tasks.registry import get_scenario, scenario_names
+from scenarios.tasks.registry import get_scenario
 
 PAPER = {"baseline": (20.22, 8.03), "writhe": (9.78, 3.81), "ratio": 20.22 / 9.78}
 DEFAULT_BETAS = (0.25, 0.5)
@@ -141,8 +143,8 @@ def to_markdown(name: str, rows: list[dict], executed: bool) -> str:
 
 def plot_histograms(planned: dict[str, dict], path: Path, title: str) -> Path:
     """Histogram of the planned MSA per mode (log-spaced bins)."""
-    plt = pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig = Figure(figsize=(7, 4))
+    ax = fig.add_subplot()
     allv = np.concatenate([p["msa"] for p in planned.values()])
     lo, hi = np.percentile(allv, [0.5, 99.5])
     bins = np.geomspace(max(lo, 1e-12), max(hi, lo * 1.01, 1e-11), 40)
@@ -151,13 +153,22 @@ def plot_histograms(planned: dict[str, dict], path: Path, title: str) -> Path:
     ax.set(xscale="log", xlabel="planned MSA (m²/s⁴)", ylabel="samples", title=title)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    return save_figure(fig, path)
+    return save_png(fig, path)
 
 
 def msa_table(name: str, samples: int = 1000, execute_k: int = 0, seed: int = 0,
               betas: Sequence[float] = DEFAULT_BETAS, out: Path | None = None,
               jobs: int = 1, backend: str = "joblib") -> dict:
-    """Build the MSA table of one scenario; write its files if ``out`` is given."""
+    """Build the MSA table of one scenario; write its files if ``out`` is given.
+
+    Raises
+    ------
+    ScenarioInputError
+        If more plans per mode are to be executed than are sampled.
+    """
+    if execute_k > samples:
+        raise ScenarioInputError(f"cannot execute {execute_k} plans per mode out of {samples} "
+                                 "samples; give execute_k <= samples")
     scenario = get_scenario(name)
     rng = np.random.default_rng(seed)
     model, demos = fit_scenario_model(scenario, rng)
@@ -177,42 +188,3 @@ def msa_table(name: str, samples: int = 1000, execute_k: int = 0, seed: int = 0,
         (out / "msa_table.md").write_text(to_markdown(name, rows, execute_k > 0))
         plot_histograms(planned, out / "msa_hist.png", f"{name}: planned MSA per mode")
     return result
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m scenarios.msa_table", description=__doc__.split("\n\n")[0],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
-    parser.add_argument("--scenario", default="feeding", choices=[*scenario_names(), "all"],
-                        help="scenario, or all of them")
-    parser.add_argument("--samples", type=int, default=1000, help="samples per mode")
-    parser.add_argument("--execute", type=int, default=0, metavar="K",
-                        help="execute K plans per mode on the simulated Panda")
-    parser.add_argument("--betas", type=float, nargs="*", default=list(DEFAULT_BETAS),
-                        help="writhe covariance scales of the tempered rows")
-    parser.add_argument("--seed", type=int, default=0, help="seed of every random draw")
-    parser.add_argument("--jobs", type=int, default=1, help="parallel executions")
-    parser.add_argument("--backend", default="joblib", choices=("joblib", "ray", "serial"))
-    parser.add_argument("--out", type=Path, default=Path("runs/msa_table"),
-                        help="output root; one folder per scenario")
-    parser.add_argument("--json", action="store_true", help="print the JSON instead of Markdown")
-    args = parser.parse_args(argv)
-    names = scenario_names() if args.scenario == "all" else [args.scenario]
-    results = []
-    for name in names:
-        res = msa_table(name, args.samples, args.execute, args.seed, args.betas,
-                        args.out / name, args.jobs, args.backend)
-        results.append(res)
-        if not args.json:
-            print(to_markdown(name, res["rows"], args.execute > 0))
-    if args.json:
-        import json
-
-        from scenarios.experiment_io import json_ready
-
-        print(json.dumps(json_ready(results if len(results) > 1 else results[0]), indent=1))
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,0 +1,48 @@
+"""``python -m scenarios reps``: REPS on a new goal (``experiments.reps_learning``)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from scenarios.cli import values
+from scenarios.cli.contract import EXIT_OK
+from scenarios.experiments.reps_learning import DEFAULT_MODES, reps_experiment, to_markdown
+from scenarios.tasks.registry import scenario_names
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Register the ``reps`` command."""
+    p = subparsers.add_parser(
+        "reps", help="REPS learning of a new goal (Eq. 23, Fig. 16), with and without writhe",
+        description="REPS learning of a new goal (Eq. (23), Fig. 16), with and without writhe "
+                    "modulation: learning curves of every mode over repetitions. Writes "
+                    "OUT/reps.json, reps.md and reps_curves.png.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    p.add_argument("--scenario", default="feeding", choices=scenario_names())
+    p.add_argument("--modes", nargs="+", default=list(DEFAULT_MODES), choices=DEFAULT_MODES)
+    p.add_argument("--beta", type=values.unit_interval, default=0.5,
+                   help="writhe scale of tempered")
+    p.add_argument("--updates", type=values.non_negative_int, default=10)
+    p.add_argument("--samples", type=values.sample_size, default=20, help="rollouts per update")
+    p.add_argument("--repetitions", type=values.positive_int, default=10)
+    p.add_argument("--epsilon", type=values.positive_float, default=0.5, help="KL bound (nats)")
+    p.add_argument("--msa-weight", type=values.non_negative_float, default=None,
+                   help="lambda of Eq. (23); default: calibrated on the initial samples")
+    p.add_argument("--seed", type=values.seed, default=0)
+    p.add_argument("--execute", action="store_true",
+                   help="score executed trajectories (one simulation per rollout)")
+    p.add_argument("--out", type=Path, default=Path("runs/reps"))
+    p.set_defaults(run=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Learn every mode's curves; print the table and where the outputs are."""
+    res = reps_experiment(args.scenario, args.modes, args.beta, args.updates, args.samples,
+                          args.repetitions, args.epsilon, args.msa_weight, args.seed,
+                          args.execute, args.out)
+    print(to_markdown(res))
+    print(f"outputs in {args.out}/ (reps.json, reps.md, reps_curves.png)")
+    return EXIT_OK
