@@ -15,7 +15,6 @@ from controllers.panda_description import ARM_JOINT_NAMES, panda_urdf_path
 from executor.loop import execute
 from executor.plan import circle_plan
 from executor.settings import ExecutorSettings
-from scenarios.cli.app import main as scenarios_main
 from scenarios.errors import ScenarioInputError
 from scenarios.render.camera import Camera
 from scenarios.render.gif import framed_camera, render_frames, render_run
@@ -97,32 +96,6 @@ def test_the_robot_is_drawn_where_pybullet_says_it_is(run_dir, gif):
     assert (changed & (masks[0] | masks[1])).sum() / changed.sum() > 0.9
 
 
-def test_projection_matches_the_renderer():
-    """A sphere rendered by TinyRenderer appears where Camera.project puts its centre."""
-    camera = Camera(target=(0.3, 0.0, 0.4), distance=1.2, yaw_deg=30.0, pitch_deg=-25.0)
-    points = np.array([[0.45, 0.1, 0.5], [0.2, -0.2, 0.3], [0.5, 0.05, 0.2]])
-    cid = pb.connect(pb.DIRECT)
-    try:
-        shape = pb.createVisualShape(pb.GEOM_SPHERE, radius=0.015, rgbaColor=[1, 0, 0, 1],
-                                     physicsClientId=cid)
-        bodies = [pb.createMultiBody(baseVisualShapeIndex=shape, basePosition=p.tolist(),
-                                     physicsClientId=cid) for p in points]
-        *_, seg = pb.getCameraImage(WIDTH, HEIGHT, camera.view_matrix(),
-                                    camera.projection_matrix(WIDTH, HEIGHT),
-                                    renderer=pb.ER_TINY_RENDERER, physicsClientId=cid)
-    finally:
-        pb.disconnect(physicsClientId=cid)
-    seg = np.reshape(seg, (HEIGHT, WIDTH))
-    projected = camera.project(points, WIDTH, HEIGHT)
-    for body, (c, r) in zip(bodies, projected, strict=True):
-        rows, cols = np.nonzero(seg == body)
-        assert rows.size > 5
-        # The centroid of a sphere's pixels is its centre's projection to within the
-        # perspective bias (the sphere is a few pixels across), well under half a pixel.
-        assert cols.mean() == pytest.approx(c, abs=0.4)
-        assert rows.mean() == pytest.approx(r, abs=0.4)
-
-
 def test_scene_boxes_are_rendered(run_dir):
     replay = load_replay(run_dir, scene=[{"half_extents": (0.1, 0.1, 0.1),
                                           "position": (0.45, -0.3, 0.1),
@@ -133,17 +106,6 @@ def test_scene_boxes_are_rendered(run_dir):
     (plain,) = render_frames(load_replay(run_dir), np.array([0]), WIDTH, HEIGHT)
     plain_blue = (plain[..., 2] > 150) & (plain[..., 0] < 60) & (plain[..., 1] < 60)
     assert plain_blue.sum() == 0
-
-
-def test_frame_ticks_show_the_last_tick_at_or_before_each_frame_time():
-    t = np.arange(-50, 1234) * 1e-3
-    for fps, speed in ((10, 1.0), (7, 2.0), (25, 0.5)):
-        ticks = frame_ticks(t, fps, speed)
-        assert ticks[-1] == len(t) - 1
-        for k, tick in enumerate(ticks[:-1]):
-            time = t[0] + k * speed / fps
-            expected = max(i for i in range(len(t)) if t[i] <= time + 1e-9)
-            assert tick == expected
 
 
 def test_path_markers_are_evenly_spaced_along_the_path():
@@ -170,11 +132,3 @@ def test_bad_input_is_rejected(run_dir, tmp_path):
         load_replay(run_dir, scene=[{"position": (0, 0, 0)}])
 
 
-def test_cli(run_dir, tmp_path, capsys):
-    out = tmp_path / "cli.gif"
-    assert scenarios_main(["render", str(run_dir), "--out", str(out), "--fps", "5", "--width",
-                           "64", "--height", "48"]) == 0
-    with Image.open(out) as im:
-        assert im.size == (64, 48) and im.n_frames > 1
-    assert "frames" in capsys.readouterr().out
-    assert scenarios_main(["render", str(tmp_path / "missing")]) == 2

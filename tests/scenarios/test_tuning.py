@@ -172,6 +172,7 @@ def test_defaults_are_the_first_trial_and_their_objectives_are_the_executors(cli
     assert [summary[k] for k in OBJECTIVES] == [defaults[k] for k in OBJECTIVES]
 
 
+@pytest.mark.slow
 def test_a_shared_storage_resumes_the_study(cli_run, plan_file):
     _, out = cli_run
     assert scenarios_main(["tune", "--trials", "1", "--plan", str(plan_file), "--out", str(out),
@@ -181,6 +182,7 @@ def test_a_shared_storage_resumes_the_study(cli_run, plan_file):
     assert sum(bool(t.user_attrs.get("defaults")) for t in study.trials) == 1
 
 
+@pytest.mark.slow
 def test_the_seed_fixes_the_proposals(plan_file, tmp_path):
     plan = load_plan(plan_file)
     storage = f"sqlite:///{tmp_path / 'seeded.db'}"

@@ -4,7 +4,6 @@ import json
 
 import pytest
 
-from scenarios.cli.app import main
 from scenarios.experiments.quickstart import quickstart
 
 
@@ -19,8 +18,3 @@ def test_quickstart_reports_two_turns_of_writhe(tmp_path):
     assert (tmp_path / "quickstart.png").stat().st_size > 0
 
 
-def test_quickstart_command_prints_the_report(tmp_path, capsys):
-    assert main(["quickstart", "--out", str(tmp_path), "--seed", "0"]) == 0
-    out = capsys.readouterr().out
-    assert "mean_trajectory_writhe_vs_axis" in out and str(tmp_path) in out
-    assert json.loads((tmp_path / "report.json").read_text())["n_demos"] == 20

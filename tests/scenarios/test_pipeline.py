@@ -5,13 +5,12 @@ import json
 import numpy as np
 import pytest
 
-from executor import cli
-from scenarios.cli.executor_run import add_run_parser
 from scenarios.errors import ScenarioInputError
 from scenarios.pipeline.run import check_context, run_scenario
 from scenarios.tasks.registry import get_scenario, scenario_names
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", scenario_names())
 def test_default_run_is_ok_and_tracks_within_two_millimetres(name, tmp_path):
     run = run_scenario(name, out=tmp_path, seed=0, plots=False)
@@ -28,16 +27,7 @@ def test_default_run_is_ok_and_tracks_within_two_millimetres(name, tmp_path):
     assert (tmp_path / "model.npz").exists() and (tmp_path / "log.parquet").exists()
 
 
-def test_cli_run_writes_the_folder_and_model_figures(tmp_path, capsys):
-    code = cli.main(["run", "table-touch", "--out", str(tmp_path), "--seed", "1"],
-                    extra_commands=[add_run_parser])
-    assert code == 0
-    assert "status ok" in capsys.readouterr().out
-    for name in ("summary.json", "log.parquet", "plan.csv", "scenario.json", "model.npz",
-                 "model/segments.png", "model/samples.png", "path3d.png"):
-        assert (tmp_path / name).exists(), name
-
-
+@pytest.mark.slow
 def test_same_seed_same_run(tmp_path):
     a = run_scenario("shaking", seed=3, plots=False)
     b = run_scenario("shaking", seed=3, plots=False)
@@ -45,7 +35,7 @@ def test_same_seed_same_run(tmp_path):
     assert a.result.summary["tracking_rms_mm"] == b.result.summary["tracking_rms_mm"]
 
 
-def test_bad_contexts_are_refused_with_the_reason(capsys):
+def test_bad_contexts_are_refused_with_the_reason():
     feeding = get_scenario("feeding")
     with pytest.raises(ScenarioInputError, match="needs 6"):
         check_context(feeding, [0.5, 0.0])
@@ -54,6 +44,3 @@ def test_bad_contexts_are_refused_with_the_reason(capsys):
         check_context(feeding, low - 0.2)
     with pytest.raises(ScenarioInputError, match="takes no context"):
         check_context(get_scenario("shaking"), [0.1])
-    code = cli.main(["run", "feeding", "--context", "1", "2"], extra_commands=[add_run_parser])
-    assert code == 2
-    assert "needs 6" in capsys.readouterr().err

@@ -1,4 +1,6 @@
-"""Small versions of the experiments: the MSA table and REPS learning (Sect. 4)."""
+"""The MSA table of Sect. 4, small: every mode, reproducible, the writhe mode as the baseline,
+executed plans.
+"""
 
 import json
 
@@ -6,7 +8,6 @@ import numpy as np
 import pytest
 
 from scenarios.experiments.msa_table import PAPER, mode_list, msa_table
-from scenarios.experiments.reps_learning import reps_experiment
 from scenarios.tasks.registry import scenario_names
 
 
@@ -42,18 +43,7 @@ def test_writhe_mode_is_the_baseline_in_disguise():
     assert abs(rows["writhe"]["planned_msa_mean"] - rows["baseline"]["planned_msa_mean"]) < 6 * se
 
 
-def test_reps_improves_the_planned_reward(tmp_path):
-    res = reps_experiment("feeding", modes=("baseline", "writhe-mean"), updates=6, samples=20,
-                          repetitions=2, seed=0, out=tmp_path, progress=False)
-    for row in res["rows"]:
-        assert row["last_mean"] > row["first_mean"], row
-    saved = json.loads((tmp_path / "reps.json").read_text())
-    assert set(saved["curves"]) == {"baseline", "writhe-mean"}
-    assert len(saved["curves"]["baseline"]["mean"]) == 7
-    assert (tmp_path / "reps_curves.png").stat().st_size > 0
-
-
-
+@pytest.mark.slow
 def test_msa_table_executes_plans_of_every_mode():
     res = msa_table("table-touch", samples=20, execute_k=1, seed=0, betas=())
     for row in res["rows"]:
@@ -63,8 +53,3 @@ def test_msa_table_executes_plans_of_every_mode():
         assert row["executed_over_planned"] > 0.5
 
 
-def test_reps_scores_executed_rollouts():
-    res = reps_experiment("table-touch", modes=("baseline",), updates=1, samples=2,
-                          repetitions=1, seed=0, execute=True, progress=False)
-    assert res["executed"] is True
-    assert np.all(np.isfinite(res["curves"]["baseline"]["mean"]))

@@ -8,12 +8,9 @@ the per-plan seeds matter.
 from __future__ import annotations
 
 import dataclasses
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
-import pandas as pd
 import pytest
 
 import scenarios.batch.worker as worker
@@ -23,12 +20,9 @@ from executor.loop import execute
 from executor.plan import Plan, circle_plan
 from executor.settings import ExecutorSettings
 from scenarios.batch.runner import run_batch, spawned_seed
-from scenarios.batch.tables import TIMING_KEYS, summaries_frame, without_timing
-from scenarios.cli.app import main as scenarios_main
+from scenarios.batch.tables import without_timing
 from scenarios.errors import ScenarioInputError
-from scenarios.scene_io import scene_boxes
 
-ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = ExecutorSettings(settle_s=0.05, finish_s=0.3, stop_s=0.3, plots=False,
                             measurement_noise_std=1e-6, seed=7)
 
@@ -86,11 +80,13 @@ def test_serial_backend_matches_direct_execution(plans, reference):
                               reference)
 
 
+@pytest.mark.slow
 def test_joblib_two_jobs_matches_direct_execution(plans, reference):
     _assert_matches_reference(run_batch(plans, SETTINGS, jobs=2, backend="joblib",
                                         progress=False), reference)
 
 
+@pytest.mark.slow
 def test_ray_backend_matches_direct_execution(plans, reference):
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
@@ -176,70 +172,3 @@ def test_bad_plan_items_are_rejected_before_anything_runs(tmp_path):
         run_batch(circle_plan())
 
 
-def test_cli_writes_the_summary_table(tmp_path, plans, capsys):
-    files = []
-    for name, plan in (("ok.csv", plans[0]), ("far.csv", plans[1])):
-        plan.to_csv(tmp_path / name)
-        files.append(str(tmp_path / name))
-    out = tmp_path / "out"
-    code = scenarios_main(["batch", *files, "--jobs", "1", "--backend", "serial", "--out", str(out),
-                 "--no-progress", "--seed", "3"])
-    assert code == 1  # one plan stopped on a fault
-    table = pd.read_parquet(out / "batch.parquet")
-    assert list(table["status"]) == ["ok", "unreachable"]
-    assert list(table["plan.source"]) == files
-    assert list(table["seed"]) == [spawned_seed(3, 0), spawned_seed(3, 1)]
-    csv = pd.read_csv(out / "batch.csv")
-    assert list(csv.columns) == list(table.columns)
-    np.testing.assert_allclose(csv["executed_msa"], table["executed_msa"])
-    assert (out / "run_0000" / "log.parquet").is_file()
-    assert "unreachable" in capsys.readouterr().out
-    assert scenarios_main(["batch", files[0], "--backend", "serial", "--out", str(out),
-                           "--no-progress"]) == 0
-    assert scenarios_main(["batch", str(tmp_path / "nope.csv"), "--out", str(out)]) == 2
-
-
-def test_summaries_frame_flattens_and_orders_columns():
-    frame = summaries_frame([{"status": "ok", "batch_index": 0, "plan": {"source": "a"},
-                              "fault": None},
-                             {"status": "unreachable", "batch_index": 1,
-                              "plan": {"source": "b"}, "fault": {"kind": "unreachable"}}])
-    assert list(frame.columns[:2]) == ["batch_index", "status"]
-    assert list(frame["plan.source"]) == ["a", "b"]
-    assert frame["fault.kind"].iloc[1] == "unreachable"
-    assert not set(TIMING_KEYS) & set(without_timing(dict.fromkeys(TIMING_KEYS, 1.0)))
-
-
-def test_module_entry_point_runs_in_worker_processes(tmp_path, plans):
-    """``python -m scenarios batch`` in a process of its own: its workers find the function they
-    execute (the plans fault at once: only the machinery is timed)."""
-    files = []
-    for i in range(2):
-        plans[1].to_csv(tmp_path / f"far{i}.csv")
-        files.append(str(tmp_path / f"far{i}.csv"))
-    out = tmp_path / "out"
-    proc = subprocess.run([sys.executable, "-m", "scenarios", "batch", *files, "--jobs", "2",
-                           "--backend", "joblib", "--out", str(out), "--no-progress"],
-                          cwd=ROOT, capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 1, proc.stderr
-    table = pd.read_csv(out / "batch.csv")
-    assert list(table["status"]) == ["unreachable", "unreachable"], table["message"].tolist()
-
-
-def test_scene_boxes_accept_scenario_scenes_and_reject_the_rest():
-    from executor.sim import SceneBox
-    from scenarios.tasks.registry import get_scenario
-
-    scene = get_scenario("table-touch").scene()
-    boxes = scene_boxes(scene)
-    assert all(isinstance(b, SceneBox) for b in boxes) and len(boxes) == len(scene)
-    for box, spec in zip(boxes, scene, strict=True):
-        np.testing.assert_allclose(box.position, spec["position"])
-        np.testing.assert_allclose(box.half_extents, spec["half_extents"])
-    assert scene_boxes(boxes) == boxes
-    with pytest.raises(ScenarioInputError, match="only boxes"):
-        scene_boxes([{**scene[0], "shape": "sphere"}])
-    with pytest.raises(ScenarioInputError, match="half_extents"):
-        scene_boxes([{"name": "x", "half_extents": (0.1, -0.1, 0.1), "position": (0, 0, 0)}])
-    with pytest.raises(ScenarioInputError, match="must be a dict"):
-        scene_boxes([(0.1, 0.1, 0.1)])

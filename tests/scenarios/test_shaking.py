@@ -1,0 +1,37 @@
+"""The shaking task: curls that change plane, and a centre that can serve as context."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from scenarios.errors import ScenarioInputError
+from scenarios.tasks.registry import get_scenario
+from scenarios.tasks.shaking import ShakingScenario
+from tests.scenarios.helpers import finite_differences
+
+
+def test_shaking_centre_context_explains_where_the_curls_are():
+    scenario = ShakingScenario(centre_as_context=True)
+    demos = scenario.demos(15, np.random.default_rng(8))
+    assert demos.context_names == ("centre_x", "centre_y", "centre_z")
+    middles = np.array([y[len(y) // 3 : 2 * len(y) // 3].mean(axis=0) for y in demos.positions])
+    errors = np.linalg.norm(middles - demos.contexts, axis=1)
+    assert errors.max() < 0.03
+    other = np.linalg.norm(middles[:, None] - demos.contexts[None], axis=2)
+    assert (np.argmin(other, axis=1) == np.arange(demos.n_demos)).mean() > 0.8
+    with pytest.raises(ScenarioInputError):
+        ShakingScenario(n_cycles=0)
+
+
+def test_shaking_curls_change_plane():
+    (y,) = dataclasses.replace(get_scenario("shaking"), noise_std=0.0).demos(1).positions
+    v, a = finite_differences(np.arange(len(y)) / 40.0, y)
+    binormal = np.cross(v, a)
+    moving = np.linalg.norm(binormal, axis=1) > 0.2 * np.linalg.norm(binormal, axis=1).max()
+    unit = binormal[moving] / np.linalg.norm(binormal[moving], axis=1, keepdims=True)
+    # A planar curve keeps +-one binormal; the loop normals here spread over a cone.
+    spread = np.linalg.svd(unit - unit.mean(axis=0), compute_uv=False)
+    assert spread[1] > 0.1 * spread[0]
