@@ -1,8 +1,8 @@
 """Curvature, radius and centres of curvature of a trajectory (Eqs. (4)-(7)).
 
 kappa = |y' x y''| / |y'|^3 (Eq. (4)), R = 1 / kappa, C = y + R n (Eq. (5)) with n the unit
-principal normal: the component of y'' orthogonal to y', normalized (DESIGN.md; equal to the
-direction of Eq. (6) for a smooth curve).
+principal normal: the component of y'' orthogonal to y', normalized (docs/design.md,
+Curvature; equal to the direction of Eq. (6) for a smooth curve).
 
 Two places have no finite radius: straight parts (y' x y'' = 0, R -> inf) and points at rest
 (y' = 0, kappa undefined). Both get kappa = 0, R = radius_max and n = 0, so C = y there, and R is

@@ -1,6 +1,6 @@
 """Generating trajectories from a fitted writhe ProMP: sampling modes and writhe perturbation.
 
-Sampling modes (DESIGN.md, Eq. (12)): ``baseline`` omega ~ p(omega|s); ``writhe`` w ~ p(w|s)
+Sampling modes (docs/design.md; Eq. (12)): ``baseline`` omega ~ p(omega|s); ``writhe`` w ~ p(w|s)
 then omega ~ p(omega|w,s), the same distribution of omega as baseline; ``writhe-mean``
 w = mu_{w|s}; ``tempered`` w ~ N(mu_{w|s}, beta Sigma_{w|s}), beta in [0, 1]; ``conditioned``
 on a given w. Without a context the model marginalizes over s. Every trajectory keeps the demos'

@@ -12,9 +12,9 @@ weighed against lost variety. With ``--execute K``, K plans per mode are execute
 simulated Panda and their executed MSA and tracking error are reported too.
 
 The paper's figures: MSA without writhe 20.22 +- 8.03, with writhe 9.78 +- 3.81 (1000 samples,
-ratio 2.07; their units and time scale are unknown, so only the ratio compares). DESIGN.md: the
-``writhe`` mode is the baseline distribution in disguise (its ratio is 1 up to sampling error);
-a drop can only come from ``writhe-mean`` or ``tempered``.
+ratio 2.07; their units and time scale are unknown, so only the ratio compares). As
+docs/design.md, Sampling modes shows, the ``writhe`` mode is the baseline distribution in disguise
+(its ratio is 1 up to sampling error); a drop can only come from ``writhe-mean`` or ``tempered``.
 
 Outputs in ``--out`` (default ``runs/msa_table/NAME``): ``msa_table.json``, ``msa_table.md``,
 ``msa_hist.png``.

@@ -82,7 +82,7 @@ def run_scenario(
         The situation (e.g. plate and mouth positions, m); None draws a random valid one.
     mode : str
         Sampling mode of :meth:`model.WritheProMP.sample` (``writhe-mean`` by default: the
-        smoothest plans, DESIGN.md).
+        smoothest plans, docs/design.md, Sampling modes).
     out : path, optional
         Run folder; None writes nothing.
     seed : int

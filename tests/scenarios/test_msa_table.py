@@ -36,7 +36,7 @@ def test_msa_table_is_reproducible():
 
 
 def test_writhe_mode_is_the_baseline_in_disguise():
-    """DESIGN.md: sampling w then omega gives the law of omega ~ p(omega|s)."""
+    """docs/design.md, Sampling modes: sampling w then omega gives the law of omega ~ p(omega|s)."""
     res = msa_table("feeding", samples=1500, seed=2, betas=())
     rows = {r["mode"]: r for r in res["rows"]}
     se = rows["baseline"]["planned_msa_std"] / np.sqrt(1500)
