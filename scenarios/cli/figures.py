@@ -29,7 +29,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     )
     p.add_argument("--scenario", default=None, choices=scenario_names(),
                    help="a registered scenario (default: the two-curl synthetic set)")
-    p.add_argument("--out", type=Path, default=Path("runs/plot_model"), metavar="DIR",
+    p.add_argument("--out", type=Path, default=Path("runs/figures"), metavar="DIR",
                    help="output folder")
     p.add_argument("--n-demos", type=values.positive_int, default=None, metavar="N",
                    help="demonstrations to fit (default: the scenario's own number; 40 "
