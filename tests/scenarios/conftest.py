@@ -1,4 +1,4 @@
-"""Fixtures of the scenarios tests: every task's demonstration set, drawn once per session.
+"""Fixtures of the scenarios tests: every task's demonstration set, drawn once per test run.
 
 ``sets``: each registered task's demonstrations (seed 11); ``clean_sets``: the same motions
 without sensor noise (handwriting: the data as they are). Both are read-only :class:`Demos`.
@@ -13,7 +13,7 @@ import pytest
 
 from scenarios.demos.container import Demos
 from scenarios.tasks.registry import SCENARIOS
-from tests.scenarios.helpers import n_demos_of
+from tests.scenarios.demo_tools import n_demos_of
 
 
 @pytest.fixture(scope="session")

@@ -12,7 +12,7 @@ import pytest
 from scenarios.demos.container import Demos
 from scenarios.demos.files import load_demos, save_demos
 from scenarios.errors import DemoFileError, ScenarioInputError
-from tests.scenarios.helpers import assert_same_demos, first_demos
+from tests.scenarios.demo_tools import assert_same_demos, first_demos
 
 
 @pytest.mark.parametrize("fmt", ["csv", "npz"])

@@ -1,4 +1,4 @@
-"""The Demos container and the helpers the tasks share (scenarios/demos/container.py)."""
+"""The Demos container and the small functions the tasks share (scenarios/demos/container.py)."""
 
 from __future__ import annotations
 

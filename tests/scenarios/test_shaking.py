@@ -10,7 +10,7 @@ import pytest
 from scenarios.errors import ScenarioInputError
 from scenarios.tasks.registry import get_scenario
 from scenarios.tasks.shaking import ShakingScenario
-from tests.scenarios.helpers import finite_differences
+from tests.scenarios.demo_tools import finite_differences
 
 
 def test_shaking_centre_context_explains_where_the_curls_are():

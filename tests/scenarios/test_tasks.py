@@ -10,7 +10,7 @@ import pytest
 from scenarios.tasks.handwriting import LASA_SOURCE
 from scenarios.tasks.registry import SCENARIOS, get_scenario
 from scenarios.tasks.strokes import SYNTHETIC_SOURCE
-from tests.scenarios.helpers import (
+from tests.scenarios.demo_tools import (
     SYNTHETIC,
     assert_same_demos,
     finite_differences,

@@ -1,4 +1,4 @@
-"""Small helpers the scenarios tests share (not tests themselves)."""
+"""Functions the scenarios tests share to build and compare demonstration sets (not tests)."""
 
 from __future__ import annotations
 
