@@ -1,6 +1,6 @@
 """Demonstration sets: the :class:`Demos` container and the files one's own demonstrations live in.
 
-- :mod:`scenarios.demos.container`: :class:`Demos` (validated, read-only) and the small helpers
+- :mod:`scenarios.demos.container`: :class:`Demos` (validated, read-only) and the small functions
   every task shares (:func:`~scenarios.demos.container.as_generator`,
   :func:`~scenarios.demos.container.check_n_demos`,
   :func:`~scenarios.demos.container.scene_box`);
