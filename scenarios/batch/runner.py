@@ -1,0 +1,172 @@
+"""Batch rollouts: execute many Cartesian plans in parallel (joblib) or on a Ray cluster.
+
+:func:`run_batch` runs every plan through :func:`executor.loop.execute` and returns one summary
+dict per plan, in input order, whatever the backend and the number of jobs:
+
+``"serial"``
+    In this process, one plan after the other.
+``"joblib"``
+    joblib's process pool (loky); ``jobs=1`` runs in this process.
+``"ray"``
+    Ray tasks, at most ``jobs`` in flight. An already initialized Ray (``ray.init(address=...)``
+    to join a cluster) is used as is; otherwise a local instance with ``jobs`` CPUs is started
+    for the batch and shut down after it.
+
+Each execution is a pure function of its plan and settings (the simulator, the QP and ruckig are
+deterministic), so the summaries do not depend on the backend or the number of jobs, except for
+the wall-clock measurements listed in :data:`scenarios.batch.tables.TIMING_KEYS`. A plan that
+faults yields the executor's fault summary; one whose execution raises yields a ``"crashed"``
+summary with the exception's message: neither stops the batch.
+
+``python -m scenarios batch PLAN_FILES... --jobs 2 --backend joblib --out DIR`` writes one run
+folder per plan and ``DIR/batch.parquet`` and ``DIR/batch.csv``, one row per plan.
+
+The function every worker runs is :func:`scenarios.batch.worker.run_item`, the backends'
+runners are in :mod:`scenarios.batch.backends` and the summary tables in
+:mod:`scenarios.batch.tables`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from executor.errors import PlanError
+from executor.plan import Plan, load_plan
+from executor.settings import ExecutorSettings
+from scenarios.batch.backends import run_joblib, run_ray
+from scenarios.batch.worker import run_item
+from scenarios.errors import ScenarioInputError
+
+BACKENDS = ("joblib", "ray", "serial")
+
+
+def run_batch(plans: Sequence[Plan | str | Path],
+              settings: ExecutorSettings | Sequence[ExecutorSettings] | None = None,
+              jobs: int = 1, backend: str = "joblib", out_dir: str | Path | None = None,
+              progress: bool = True, *, spawn_seeds: bool = True) -> list[dict]:
+    """Execute plans in parallel and return their summaries in input order.
+
+    Parameters
+    ----------
+    plans : sequence of Plan or path-like
+        Plans, or plan files (``.csv``/``.npz``, see :func:`executor.plan.load_plan`), all
+        loaded before anything runs.
+    settings : ExecutorSettings or sequence of ExecutorSettings, optional
+        One configuration for every plan, or one per plan; default ``ExecutorSettings()``.
+    jobs : int
+        Executions in parallel (``-1``: one per CPU of this machine).
+    backend : {"joblib", "ray", "serial"}
+        Where the executions run (see the module docstring).
+    out_dir : path-like, optional
+        If given, plan ``i`` writes its run folder to ``out_dir / f"run_{i:04d}"``.
+    progress : bool
+        Show a progress bar (tqdm, on stderr).
+    spawn_seeds : bool
+        Give plan ``i`` the seed ``SeedSequence(seed, spawn_key=(i,))`` derived from its
+        settings' seed, so rollouts with measurement noise are independent yet reproducible;
+        False keeps every plan on its settings' own seed (common random numbers).
+
+    Returns
+    -------
+    list of dict
+        The executor's summary of each plan (``status``, ``tracking_rms_mm``, ``executed_msa``,
+        ...), plus ``batch_index`` and ``run_dir`` (None without ``out_dir``).
+
+    Raises
+    ------
+    ScenarioInputError
+        On an unknown backend, a bad ``jobs``, settings that are not ExecutorSettings or whose
+        number does not match the plans, or Ray missing for ``backend="ray"``.
+    executor.errors.PlanError
+        If a plan file is missing or malformed, or an item is not a plan.
+    """
+    if backend not in BACKENDS:
+        raise ScenarioInputError(f"unknown backend {backend!r}; choose one of "
+                                 f"{', '.join(BACKENDS)}")
+    jobs = check_jobs(jobs)
+    if isinstance(plans, Plan | str | os.PathLike):
+        raise ScenarioInputError("plans must be a sequence of plans or plan files; wrap a "
+                                 "single one in a list")
+    plans = [p if isinstance(p, Plan) else _load(p) for p in plans]
+    settings_list = _settings_per_plan(settings, len(plans))
+    if spawn_seeds:
+        settings_list = [dataclasses.replace(s, seed=spawned_seed(s.seed, i))
+                         for i, s in enumerate(settings_list)]
+    root = None if out_dir is None else Path(out_dir)
+    items = [(i, plan, s, None if root is None else str(root / f"run_{i:04d}"))
+             for i, (plan, s) in enumerate(zip(plans, settings_list, strict=True))]
+    if not items:
+        return []
+    if backend == "joblib" and jobs != 1:
+        results = run_joblib(items, jobs)
+    elif backend == "ray":
+        results = run_ray(items, jobs)
+    else:
+        results = map(run_item, items)
+    summaries: list[dict | None] = [None] * len(items)
+    with tqdm(total=len(items), desc="batch", unit="run", disable=not progress) as bar:
+        for index, summary in results:
+            summaries[index] = summary
+            bar.update(1)
+    return summaries
+
+
+def spawned_seed(seed: int, index: int) -> int:
+    """The seed of plan ``index`` of a batch: ``SeedSequence(seed, spawn_key=(index,))``.
+
+    The child of a :class:`numpy.random.SeedSequence` depends on its index only, not on the
+    size of the batch or the order the plans run in.
+
+    Returns
+    -------
+    int
+        In ``[0, 2**32)``.
+    """
+    child = np.random.SeedSequence(int(seed), spawn_key=(int(index),))
+    return int(child.generate_state(1, dtype=np.uint32)[0])
+
+
+# -- input checks -----------------------------------------------------------------------------
+
+
+def check_jobs(jobs: object) -> int:
+    """``jobs`` as a number of parallel executions (``-1``: one per CPU).
+
+    Raises
+    ------
+    ScenarioInputError
+        Unless ``jobs`` is a positive integer or -1.
+    """
+    if isinstance(jobs, bool) or not isinstance(jobs, int | np.integer) or (
+            jobs < 1 and jobs != -1):
+        raise ScenarioInputError(f"jobs must be a positive integer or -1 (all CPUs), got "
+                                 f"{jobs!r}")
+    return int(os.cpu_count() or 1) if jobs == -1 else int(jobs)
+
+
+def _load(path: object) -> Plan:
+    if not isinstance(path, str | os.PathLike):
+        raise PlanError(f"a batch item must be an executor.plan.Plan or a plan file path, got "
+                        f"{type(path).__name__}")
+    return load_plan(path)
+
+
+def _settings_per_plan(settings: object, n: int) -> list[ExecutorSettings]:
+    if settings is None:
+        return [ExecutorSettings()] * n
+    if isinstance(settings, ExecutorSettings):
+        return [settings] * n
+    if not isinstance(settings, Sequence) or not all(
+            isinstance(s, ExecutorSettings) for s in settings):
+        raise ScenarioInputError("settings must be an ExecutorSettings or a sequence of them, "
+                                 f"got {type(settings).__name__}")
+    if len(settings) != n:
+        raise ScenarioInputError(f"got {len(settings)} settings for {n} plans; pass one "
+                                 "ExecutorSettings for all or exactly one per plan")
+    return list(settings)
