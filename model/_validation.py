@@ -21,6 +21,7 @@ __all__ = [
     "as_nonnegative_float",
     "as_positive_float",
     "check_rng",
+    "as_seed",
 ]
 
 
@@ -155,6 +156,28 @@ def check_rng(rng) -> np.random.Generator:
             f"got {type(rng).__name__}"
         )
     return rng
+
+
+def as_seed(random_state, name: str = "random_state") -> int:
+    """An integer seed from a ``random_state``: None, an int >= 0, or a numpy Generator.
+
+    None draws the seed from the operating system's entropy (scikit-learn's convention: an
+    unseeded fit); an int is used as is; a :class:`numpy.random.Generator` (or legacy
+    ``RandomState``) gives one draw, so a caller's single generator reaches this draw too.
+    """
+    if random_state is None:
+        return int(np.random.default_rng().integers(2**31 - 1))
+    if isinstance(random_state, np.random.Generator | np.random.RandomState):
+        return int(random_state.integers(2**31 - 1) if isinstance(random_state, np.random.Generator)
+                   else random_state.randint(2**31 - 1))
+    if isinstance(random_state, bool) or not isinstance(random_state, int | np.integer):
+        raise InvalidInputError(
+            f"{name} must be None, an int >= 0 or a numpy.random.Generator, got "
+            f"{type(random_state).__name__}"
+        )
+    if random_state < 0:
+        raise InvalidInputError(f"{name} must be >= 0, got {random_state}")
+    return int(random_state)
 
 
 def as_demos(demos, times=None) -> tuple[list[np.ndarray], list[np.ndarray]]:

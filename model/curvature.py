@@ -6,7 +6,9 @@ direction of Eq. (6) for a smooth curve).
 
 Two places have no finite radius: straight parts (y' x y'' = 0, R -> inf) and points at rest
 (y' = 0, kappa undefined). Both get kappa = 0, R = radius_max and n = 0, so C = y there, and R is
-clipped at ``radius_max`` everywhere, so nothing is ever NaN or inf.
+clipped at ``radius_max`` everywhere, so nothing is ever NaN or inf. ``kappa`` itself is never
+clipped: segment discovery (:mod:`model.segments`) works from it and caps radii at its own,
+geometric, scale.
 """
 
 from __future__ import annotations
@@ -43,6 +45,8 @@ class Curvature:
         y' x y'' (m^2/s^3), not normalized; orients the segment normals.
     radius_max : float
         The clip level used for ``radius`` (m).
+    speed : numpy.ndarray, shape (n,)
+        |y'| (m/s); tells where the trajectory is at rest.
     """
 
     kappa: np.ndarray
@@ -51,6 +55,7 @@ class Curvature:
     normals: np.ndarray
     binormals: np.ndarray
     radius_max: float
+    speed: np.ndarray
 
 
 def _as_trajectory(x, name: str, n: int | None = None) -> np.ndarray:
@@ -134,7 +139,7 @@ def curvature_from_derivatives(
                     v[defined] / speed[defined, None])
     normals[defined] = perp / np.linalg.norm(perp, axis=1, keepdims=True)
     centers = y + radius[:, None] * normals
-    return Curvature(kappa, radius, centers, normals, binormals, radius_max)
+    return Curvature(kappa, radius, centers, normals, binormals, radius_max, speed)
 
 
 def curvature_from_samples(

@@ -1,11 +1,16 @@
-"""Choosing the cuts: argmin of h(p) = D(p)(1 + #p/M) over subsets of candidates (Eqs. (19)-(20)).
+"""Choosing the cuts among the candidates (Eqs. (19)-(20)) and how many to make.
 
 The paper enumerates the power set of the M candidates and writes Eq. (19) as an argmax; it must
-be an argmin (DESIGN.md): D is a residual and the factor ``1 + #p/M`` penalizes cuts. Because the
-parts are contiguous and D is a sum over parts, the smallest D with exactly k cuts, D_k, follows
-from dynamic programming over (last cut, k), and the optimum is the best k of D_k(1 + k/M). Both
-solvers read the same table of part costs, so they are compared on the search alone; the
-exhaustive one is kept as the reference.
+be an argmin: D is a residual and the factor ``1 + #p/M`` penalizes cuts. Because the parts are
+contiguous and D is a sum over parts, the smallest D with exactly k cuts, D_k, and the cuts that
+reach it follow from dynamic programming over (last cut, k). Both solvers read the same table of
+part costs, so they are compared on the search alone; the exhaustive one is kept as the
+reference.
+
+How many cuts: the paper's penalty at most doubles D, so with M candidates a cut only has to
+lower D by about 1/M to pay, and it accepts nearly every candidate (docs/design.md, "Segment
+discovery"). :func:`partition_fewest` takes the fewest cuts whose D_k is within a residual
+budget instead; :func:`partition_dp` and :func:`partition_exhaustive` keep the paper's rule.
 
 Boundaries are numbered 0 (trajectory start), 1..M (candidates, in order of time), M + 1 (end);
 ``part_costs[i, j]`` is the residual of the part from boundary i to boundary j (i < j).
@@ -26,7 +31,13 @@ from numpy.typing import ArrayLike
 from ._validation import as_finite_array, as_nonnegative_float, as_positive_int
 from .errors import InvalidInputError
 
-__all__ = ["Partition", "part_cost_table", "partition_dp", "partition_exhaustive"]
+__all__ = [
+    "Partition",
+    "part_cost_table",
+    "partition_dp",
+    "partition_exhaustive",
+    "partition_fewest",
+]
 
 
 @dataclass(frozen=True)
@@ -44,7 +55,11 @@ class Partition:
     best_residual_per_k : ndarray, shape (M + 1,)
         D_k, the smallest residual with exactly k cuts.
     tol : float
-        Tie band used: h values within ``tol`` of the minimum counted as equal.
+        Tie band used: values within ``tol`` of the minimum counted as equal.
+    cuts_per_k : tuple of tuple of int
+        ``cuts_per_k[k]``: the cuts reaching D_k.
+    rule : str
+        ``"paper"`` (argmin of h, Eq. (19)) or ``"fewest"`` (:func:`partition_fewest`).
     """
 
     cuts: tuple[int, ...]
@@ -52,6 +67,8 @@ class Partition:
     residual: float
     best_residual_per_k: np.ndarray
     tol: float
+    cuts_per_k: tuple[tuple[int, ...], ...] = ()
+    rule: str = "paper"
 
 
 def part_cost_table(n_candidates: int, part_cost: Callable[[int, int], float]) -> np.ndarray:
@@ -99,6 +116,29 @@ def _select(best_per_k: np.ndarray, m: int, tol: float) -> int:
     return int(np.flatnonzero(h <= h.min() + tol)[0])
 
 
+def _dp_all_k(c: np.ndarray) -> tuple[np.ndarray, tuple[tuple[int, ...], ...]]:
+    """D_k and the cuts reaching it for every k = 0..M, by dynamic programming."""
+    m = len(c) - 2
+    f = np.full((m + 1, m + 2), np.inf)
+    arg = np.zeros((m + 1, m + 2), dtype=int)
+    f[0] = c[0]
+    cut_rows = np.arange(m + 2)
+    for k in range(1, m + 1):
+        # Only boundaries 1..M may be the last cut; boundary 0 is the start.
+        prev = np.where((cut_rows >= 1) & (cut_rows <= m), f[k - 1], np.inf)
+        total = prev[:, None] + c
+        arg[k] = np.argmin(total, axis=0)
+        f[k] = total[arg[k], cut_rows]
+    per_k = []
+    for k_best in range(m + 1):
+        cuts, j = [], m + 1
+        for k in range(k_best, 0, -1):
+            j = int(arg[k, j])
+            cuts.append(j)
+        per_k.append(tuple(reversed(cuts)))
+    return f[:, m + 1], tuple(per_k)
+
+
 def partition_dp(part_costs: ArrayLike, tol: float = 0.0) -> Partition:
     """Exact argmin of h(p) (Eqs. (19)-(20)) by dynamic programming over (last cut, k).
 
@@ -120,25 +160,43 @@ def partition_dp(part_costs: ArrayLike, tol: float = 0.0) -> Partition:
     c = _check_table(part_costs)
     tol = as_nonnegative_float(tol, "tol")
     m = len(c) - 2
-    f = np.full((m + 1, m + 2), np.inf)
-    arg = np.zeros((m + 1, m + 2), dtype=int)
-    f[0] = c[0]
-    cut_rows = np.arange(m + 2)
-    for k in range(1, m + 1):
-        # Only boundaries 1..M may be the last cut; boundary 0 is the start.
-        prev = np.where((cut_rows >= 1) & (cut_rows <= m), f[k - 1], np.inf)
-        total = prev[:, None] + c
-        arg[k] = np.argmin(total, axis=0)
-        f[k] = total[arg[k], cut_rows]
-    best = f[:, m + 1]
+    best, per_k = _dp_all_k(c)
     k_best = _select(best, m, tol)
-    cuts, j = [], m + 1
-    for k in range(k_best, 0, -1):
-        j = int(arg[k, j])
-        cuts.append(j)
-    cuts.reverse()
     d = float(best[k_best])
-    return Partition(tuple(cuts), float(d * _penalty(k_best, m)), d, best, tol)
+    return Partition(per_k[k_best], float(d * _penalty(k_best, m)), d, best, tol, per_k)
+
+
+def partition_fewest(part_costs: ArrayLike, max_residual: float, band: float = 0.5) -> Partition:
+    """The fewest cuts whose residual D_k is within a budget: the stopping rule of Sect. 3.2.
+
+    k* = min { k : D_k <= max(max_residual, (1 + band)^2 min_k D_k) }, and the cuts are the
+    dynamic programme's for k* (the exact argmin of D with k* cuts, Eq. (19)). A cut is made
+    only while the parts are not yet flat to within the budget; when no number of cuts gets
+    there, only cuts that bring the RMS residual within ``band`` of the best reachable one.
+
+    Parameters
+    ----------
+    part_costs : array_like, shape (M + 2, M + 2)
+        Part residuals, see :func:`part_cost_table`.
+    max_residual : float
+        Residual budget (units of D, m^2).
+    band : float, default 0.5
+        Relative band on the RMS residual sqrt(D) used when the budget cannot be met.
+
+    Returns
+    -------
+    Partition
+        With ``rule="fewest"``; ``cost`` is h of Eq. (20) of the chosen cuts, for reference.
+    """
+    c = _check_table(part_costs)
+    max_residual = as_nonnegative_float(max_residual, "max_residual")
+    band = as_nonnegative_float(band, "band")
+    m = len(c) - 2
+    best, per_k = _dp_all_k(c)
+    bound = max(max_residual, (1.0 + band) ** 2 * float(best.min()))
+    k = int(np.flatnonzero(best <= bound)[0])
+    d = float(best[k])
+    return Partition(per_k[k], float(d * _penalty(k, m)), d, best, 0.0, per_k, "fewest")
 
 
 def partition_exhaustive(part_costs: ArrayLike, tol: float = 0.0) -> Partition:
@@ -173,4 +231,6 @@ def partition_exhaustive(part_costs: ArrayLike, tol: float = 0.0) -> Partition:
     band = np.flatnonzero(h <= h.min() + tol)
     pick = band[np.lexsort((h[band], n_cuts[band]))[0]]
     best = np.array([d_all[n_cuts == k].min() for k in range(m + 1)])
-    return Partition(subsets[pick], float(h[pick]), float(d_all[pick]), best, tol)
+    per_k = tuple(subsets[int(np.flatnonzero(n_cuts == k)[np.argmin(d_all[n_cuts == k])])]
+                  for k in range(m + 1))
+    return Partition(subsets[pick], float(h[pick]), float(d_all[pick]), best, tol, per_k)

@@ -1,39 +1,80 @@
 """Writhe segments of a mean trajectory (Sect. 3.2, Algorithms 1-2, Eqs. (19)-(21)).
 
-Pipeline: the filtration of R(t) gives cut candidates (:mod:`model.filtration`); every
-contiguous part between two boundaries gets a plane (Algorithm 1, below); the cuts minimizing
-h(p) = D(p)(1 + #p/M) are found exactly (:mod:`model.partition`); each chosen part yields one
-segment through its mean centre of curvature along its plane normal (Eq. (21)).
+The paper's pipeline, made to find curling axes (docs/design.md, "Segment discovery"):
 
-Per part (Algorithm 1): k-means with k = 2 (scikit-learn) on the part's centres of curvature;
-the larger cluster is kept, the other holds the outliers near transitions (centres of almost
-straight stretches fly far away). A plane is fitted by SVD to the part's trajectory points plus
-the kept centres; D is the sum of squared distances of the trajectory points only.
+1. Rest is trimmed. Before the motion gets going and after it settles (speed below
+   ``rest_speed`` times the peak speed) the curvature is undefined and its centres are noise.
+2. Candidates (:mod:`model.filtration`): peaks of the radius of curvature R(t), filtered on a log
+   scale (where the trajectory straightens out between two curls), and peaks of the turning rate
+   of the unit binormal (where the osculating plane turns, e.g. at a corner of the tangent,
+   which is a *dip* of R). Both use the paper's levels and mean + std threshold.
+3. Every contiguous part between two boundaries gets a plane (Algorithm 1, below) and its
+   residual D_j; the dynamic programme of :mod:`model.partition` gives the best cuts for every
+   number of cuts k and their residual D_k (Eq. (19)).
+4. How many cuts: the fewest whose RMS distance of the points to their planes, sqrt(D_k / n), is
+   at most ``tolerance`` times the RMS size l of the motion (its RMS distance from its centroid),
+   :func:`~model.partition.partition_fewest`. A cut has to make the parts flat to pay.
+5. Each part yields one segment through its mean dominant centre of curvature, along its plane
+   normal, as long as the mean radius of its dominant points (Eq. (21)), kept clear of the path
+   (the demonstrations must not cross it, or their writhe jumps by 1/2; see ``_segment``).
 
-Zero cuts (a single curling region, or a straight line) give one segment, not an error.
+Per part (Algorithm 1): the centres of curvature of the part's *curling* points (R <= l and not
+near a stop; a centre farther away than the motion is large belongs to a nearly straight
+stretch, curls around nothing, and pulled the planes of nearly planar motions off by 10-30 % of
+their size; near a stop, or closer to the path than twice the demonstrations' spread, the
+demonstrations pass on both sides of the centre, and a segment there makes their writhe jump by
+1/2) go to a
+k-means with k = 2 (``n_init`` restarts, so the dominant cluster does not depend on the seed;
+:class:`~model.two_means.TwoMeans`, tested equal to scikit-learn's KMeans); the larger cluster is
+kept, the other holds the outliers near transitions, unless the two are not separated (then all
+centres are kept, see :func:`dominant_cluster`). A plane is
+fitted by SVD to the part's trajectory points plus the kept centres; D_j is the sum of squared
+distances of the trajectory points only.
+
+Zero cuts (a single curling region, a planar curve, a straight line) give one segment, not an
+error.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike
-from sklearn.cluster import KMeans
 from threadpoolctl import threadpool_limits
 
-from ._validation import as_finite_array, as_points, as_positive_int, check_rng
+from ._validation import (
+    as_finite_array,
+    as_nonnegative_float,
+    as_points,
+    as_positive_float,
+    as_positive_int,
+    as_seed,
+)
 from .curvature import Curvature
 from .errors import InvalidInputError
-from .filtration import Filtration, filtration_candidates
-from .partition import Partition, part_cost_table, partition_dp
+from .filtration import Candidate, Filtration, filtration_candidates
+from .partition import Partition, part_cost_table, partition_fewest
+from .two_means import TwoMeans
 
-__all__ = ["PartPlane", "SegmentDiscovery", "fit_part_plane", "writhe_segment", "find_segments"]
+__all__ = [
+    "PartPlane",
+    "SegmentDiscovery",
+    "binormal_turning",
+    "dominant_cluster",
+    "find_segments",
+    "fit_part_plane",
+    "writhe_segment",
+]
 
 # Below this many centres a part has no meaningful outliers: k-means is skipped.
 _MIN_KMEANS = 4
-# Residuals below this fraction of the trajectory's total scatter are rounding (planar curve).
-_RESIDUAL_RTOL = 1e-12
+# Two k-means clusters are separated when at most this fraction of the scatter is left within
+# them (a uniform segment of centres split in two keeps 1/4, a Gaussian cloud more).
+_SEPARATED = 0.2
+# The unit binormal turning by less than this (rad per sample) anywhere: a planar curve, whose
+# turning profile is rounding noise and has no candidates.
+_PLANAR_TURN = 1e-6
 
 
 @dataclass(frozen=True)
@@ -49,7 +90,8 @@ class PartPlane:
     centroid : ndarray, shape (3,)
         Centroid (m) of the fitted points (trajectory points plus dominant centres).
     dominant : ndarray of bool, shape (stop - start + 1,)
-        Which of the part's centres of curvature are in the dominant k-means cluster.
+        Which of the part's points have their centre of curvature in the dominant k-means
+        cluster (only curling points can).
     residual : float
         D_j of Eq. (20): sum of squared distances (m^2) of the part's trajectory points to
         the plane.
@@ -67,21 +109,40 @@ class PartPlane:
 class SegmentDiscovery:
     """Segments of a mean trajectory, with every intermediate result for plots.
 
+    Sample indices refer to the whole trajectory (rest included).
+
     Attributes
     ----------
     positions : ndarray, shape (n_steps, 3)
         The trajectory (m); 2-D input padded with z = 0.
     radius : ndarray, shape (n_steps,)
-        Clipped radius of curvature R(t) (m).
+        Radius of curvature R(t) = 1 / kappa (m), not clipped (finite: kappa is floored at
+        1e-12 / l).
+    turning : ndarray, shape (n_steps,)
+        Turning rate of the unit binormal (rad per sample).
     centers : ndarray, shape (n_steps, 3)
-        Centres of curvature (m).
+        Centres of curvature y + min(R, l) n (m).
+    curling : ndarray of bool, shape (n_steps,)
+        Samples moving faster than ``rest_speed`` times the peak speed with R <= l, whose
+        centres may enter the plane fits.
+    window : tuple of int
+        ``(start, stop)``: the samples between the rests, ``positions[start:stop]``.
+    scale : float
+        l, the RMS distance (m) of the window's points from their centroid.
     filtration : Filtration
-        Levels, threshold and candidates (with persistence).
+        Of R on the log scale: levels (m), threshold and candidates (with persistence).
+    turning_filtration : Filtration
+        Of the binormal's turning rate (rad per sample); no candidates for a planar curve.
+    candidates : ndarray of int, shape (M,)
+        Both filtrations' candidates, merged (one per ``margin`` samples), increasing.
     part_costs : ndarray, shape (M + 2, M + 2)
         Residual D_j of every candidate part (boundary i to boundary j), see
         :func:`model.partition.part_cost_table`.
     partition : Partition
-        Chosen cuts (boundary numbers), h, D and D_k per number of cuts.
+        Chosen cuts (boundary numbers), D and D_k per number of cuts, and the cuts reaching
+        each D_k (``rule="fewest"``).
+    tolerance : float
+        The stopping rule's RMS residual budget, as a fraction of ``scale``.
     cut_indices : ndarray of int, shape (n_cuts,)
         Sample indices of the chosen cuts.
     planes : tuple of PartPlane
@@ -94,30 +155,75 @@ class SegmentDiscovery:
 
     positions: np.ndarray
     radius: np.ndarray
+    turning: np.ndarray
     centers: np.ndarray
+    curling: np.ndarray
+    window: tuple[int, int]
+    scale: float
     filtration: Filtration
+    turning_filtration: Filtration
+    candidates: np.ndarray
     part_costs: np.ndarray
     partition: Partition
+    tolerance: float
     cut_indices: np.ndarray
     planes: tuple[PartPlane, ...]
     segments: np.ndarray
     total_turning: float
 
+    @property
+    def rms_residual_per_k(self) -> np.ndarray:
+        """sqrt(D_k / n) / l for k = 0..M cuts: the quantity the stopping rule compares."""
+        n = self.window[1] - self.window[0]
+        best = self.partition.best_residual_per_k
+        return np.sqrt(np.maximum(best, 0.0) / n) / self.scale
 
-def _dominant_cluster(centers: np.ndarray, seed: int, scale: float) -> np.ndarray:
-    """Boolean mask of the larger of two k-means clusters of ``centers`` (ties: label 0)."""
-    mask = np.ones(len(centers), dtype=bool)
-    if len(centers) < _MIN_KMEANS or np.ptp(centers, axis=0).max() <= 1e-9 * scale:
+
+def dominant_cluster(
+    centers: ArrayLike, *, seed: int, n_init: int = 10, scale: float = 1.0, kmeans: type = TwoMeans
+) -> np.ndarray:
+    """Boolean mask of the larger of two k-means clusters of ``centers`` (Algorithm 1).
+
+    All centres are kept when the two clusters are not separated: when the split leaves more
+    than ``_SEPARATED`` of the centres' scatter within the clusters, the centres form one cloud,
+    and which half of it would be "dominant" is decided by rounding and by the seed. Clusters of
+    equal size: the one holding the first centre.
+
+    Parameters
+    ----------
+    centers : array_like, shape (n, 3)
+    seed : int
+        ``random_state`` of the k-means.
+    n_init : int, default 10
+        k-means restarts.
+    scale : float, default 1
+        Length (m) below which all centres count as one point.
+    kmeans : type, default :class:`~model.two_means.TwoMeans`
+        A k-means estimator taking ``n_init`` and ``random_state`` (``n_clusters=2`` too if it
+        accepts it, e.g. ``sklearn.cluster.KMeans``, the plain path the fast one is tested
+        against).
+    """
+    c = as_finite_array(centers, "centers", ndim=2)
+    mask = np.ones(len(c), dtype=bool)
+    if len(c) < _MIN_KMEANS or np.ptp(c, axis=0).max() <= 1e-9 * scale:
         return mask  # too few, or all centres coincide: nothing to drop
-    labels = KMeans(n_clusters=2, n_init=1, random_state=seed).fit_predict(centers)
-    return labels == np.argmax(np.bincount(labels, minlength=2))
+    kw = {"n_clusters": 2} if kmeans is not TwoMeans else {}
+    km = kmeans(n_init=n_init, random_state=seed, **kw).fit(c)
+    if km.inertia_ > _SEPARATED * float(np.sum((c - c.mean(axis=0)) ** 2)):
+        return mask
+    counts = np.bincount(km.labels_, minlength=2)
+    big = km.labels_[0] if counts[0] == counts[1] else np.argmax(counts)
+    return km.labels_ == big
 
 
 def fit_part_plane(
     points: ArrayLike,
     centers: ArrayLike,
     binormals: ArrayLike,
-    seed: int,
+    *,
+    curling: ArrayLike | None = None,
+    seed: int = 0,
+    n_init: int = 10,
     start: int = 0,
     scale: float | None = None,
 ) -> PartPlane:
@@ -131,8 +237,12 @@ def fit_part_plane(
         Their centres of curvature (m).
     binormals : array_like, shape (n_points, 3)
         Their binormals ydot x yddot, used only to orient the normal.
-    seed : int
+    curling : array_like of bool, shape (n_points,), optional
+        Which centres may enter the fit (default all).
+    seed : int, default 0
         ``random_state`` of the k-means.
+    n_init : int, default 10
+        k-means restarts.
     start : int, default 0
         Sample index of the part's first point (recorded in the result).
     scale : float, optional
@@ -150,9 +260,15 @@ def fit_part_plane(
             f"points, centers and binormals must have equal lengths, got "
             f"{len(p)}, {len(c)}, {len(b)}"
         )
+    use = np.ones(len(p), bool) if curling is None else np.asarray(curling, dtype=bool)
+    if use.shape != (len(p),):
+        raise InvalidInputError(f"curling must have shape ({len(p)},), got {use.shape}")
     if scale is None:
         scale = max(float(np.ptp(p, axis=0).max()), np.finfo(float).tiny)
-    dominant = _dominant_cluster(c, seed, scale)
+    dominant = np.zeros(len(p), dtype=bool)
+    idx = np.flatnonzero(use)
+    if idx.size:
+        dominant[idx] = dominant_cluster(c[idx], seed=seed, n_init=n_init, scale=scale)
     fitted = np.vstack([p, c[dominant]])
     centroid = fitted.mean(axis=0)
     normal = np.linalg.svd(fitted - centroid, full_matrices=False)[2][-1]
@@ -172,9 +288,9 @@ def writhe_segment(
     centers : array_like, shape (n_points, 3)
         Centres of curvature (m) of the part.
     dominant : array_like of bool, shape (n_points,)
-        Dominant-cluster mask; q is the mean of the dominant centres.
+        Dominant-cluster mask (at least one True); q is the mean of the dominant centres.
     radius : array_like, shape (n_points,)
-        Clipped radii of curvature (m) of the part; R is their mean.
+        Radii of curvature (m) of the part; R is the mean over the dominant points.
     normal : array_like, shape (3,)
         Unit plane normal n_j.
 
@@ -185,8 +301,10 @@ def writhe_segment(
     """
     c = as_points(centers, "centers", min_points=1)
     mask = np.asarray(dominant, dtype=bool)
+    if mask.shape != (len(c),) or not mask.any():
+        raise InvalidInputError("dominant must mark at least one of the centres")
     q = c[mask].mean(axis=0)
-    half = 0.5 * float(np.mean(as_finite_array(radius, "radius", ndim=1)))
+    half = 0.5 * float(np.mean(as_finite_array(radius, "radius", ndim=1)[mask]))
     n = as_finite_array(normal, "normal", ndim=1, last=3)
     return np.stack([q - half * n, q + half * n])
 
@@ -201,13 +319,78 @@ def _total_turning(p: np.ndarray) -> float:
     return float(np.sum(np.arctan2(cross, np.sum(d[:-1] * d[1:], axis=1))))
 
 
+def _rest_window(speed: np.ndarray, rest_speed: float, min_len: int) -> tuple[int, int]:
+    """Samples between the rest before the motion and the rest after it."""
+    n, peak = len(speed), float(speed.max())
+    if peak <= 0:
+        return 0, n
+    fast = np.flatnonzero(speed >= 0.5 * peak)
+    slow = speed < rest_speed * peak
+    before = np.flatnonzero(slow[: fast[0]])
+    after = np.flatnonzero(slow[fast[-1] :])
+    a0 = int(before[-1]) + 1 if before.size else 0
+    a1 = int(fast[-1] + after[0]) if after.size else n
+    return (a0, a1) if a1 - a0 >= min_len else (0, n)
+
+
+def binormal_turning(binormals: ArrayLike) -> np.ndarray:
+    """Turning rate of the unit binormal (rad per sample), the rotation of the osculating plane.
+
+    The angle between consecutive unit binormals, atan2(|b_i x b_i+1|, b_i . b_i+1), averaged
+    onto the samples. Where y' x y'' = 0 (an inflection, a straight stretch) the binormal is
+    undefined and the last defined one is carried over, so a flip at an inflection shows as a
+    turn of pi.
+
+    Parameters
+    ----------
+    binormals : array_like, shape (n, 3)
+        y' x y'' (any scale).
+
+    Returns
+    -------
+    ndarray, shape (n,)
+    """
+    b = as_finite_array(binormals, "binormals", ndim=2, last=3)
+    norm = np.linalg.norm(b, axis=1)
+    defined = norm > 1e-12 * max(float(norm.max(initial=0.0)), np.finfo(float).tiny)
+    if len(b) < 2 or not defined.any():
+        return np.zeros(len(b))
+    last = np.maximum.accumulate(np.where(defined, np.arange(len(b)), -1))
+    last[last < 0] = int(np.flatnonzero(defined)[0])
+    u = b[last] / norm[last, None]
+    step = np.arctan2(np.linalg.norm(np.cross(u[:-1], u[1:]), axis=1),
+                      np.sum(u[:-1] * u[1:], axis=1))
+    return np.concatenate([step[:1], 0.5 * (step[:-1] + step[1:]), step[-1:]])
+
+
+def _merge(a: tuple[Candidate, ...], b: tuple[Candidate, ...], margin: int) -> np.ndarray:
+    """Indices of two candidate sets, increasing, at most one per ``margin`` samples."""
+    out: list[int] = []
+    for i in sorted({c.index for c in a} | {c.index for c in b}):
+        if not out or i - out[-1] > margin:
+            out.append(i)
+    return np.array(out, dtype=int)
+
+
+def _shift(filt: Filtration, offset: int) -> Filtration:
+    return replace(
+        filt,
+        candidates=tuple(replace(c, index=c.index + offset) for c in filt.candidates),
+        rejected=tuple(replace(c, index=c.index + offset) for c in filt.rejected),
+    )
+
+
 def find_segments(
     positions: ArrayLike,
     curvature: Curvature,
     *,
-    rng: np.random.Generator,
+    random_state: int | np.random.Generator | None = None,
     n_levels: int = 100,
     margin: int = 3,
+    tolerance: float = 0.08,
+    rest_speed: float = 0.05,
+    n_init: int = 10,
+    spread: ArrayLike | None = None,
 ) -> SegmentDiscovery:
     """Writhe segments of a mean trajectory (Sect. 3.2, Algorithm 2, Eqs. (17)-(21)).
 
@@ -216,13 +399,26 @@ def find_segments(
     positions : array_like, shape (n_steps, 3) or (n_steps, 2)
         Mean decontextualized trajectory Y* (m); 2-D is padded with z = 0.
     curvature : model.curvature.Curvature
-        Its curvature: ``radius`` (n_steps,), ``centers`` and ``binormals`` (n_steps, 3).
-    rng : numpy.random.Generator
-        Draws the single ``random_state`` shared by every part's k-means.
+        Its curvature on the same samples: ``kappa``, ``normals``, ``binormals``, ``speed``.
+    random_state : int, numpy.random.Generator or None
+        Seeds the k-means (one seed shared by every part); None draws one from the OS. With
+        ``n_init`` restarts the result does not depend on it (tested).
     n_levels : int, default 100
         Filtration levels.
     margin : int, default 3
-        Minimum samples between a cut and either end of the trajectory.
+        Minimum samples between a cut and either end of the moving window, and between two
+        candidates.
+    tolerance : float, default 0.08
+        Stopping rule: the fewest cuts whose RMS point-to-plane distance is at most
+        ``tolerance`` times the RMS size of the motion (module docstring, step 4).
+    rest_speed : float, default 0.05
+        Speeds below this fraction of the peak speed, before and after the motion, are rest.
+    n_init : int, default 10
+        k-means restarts per part.
+    spread : array_like, shape (n_steps,), optional
+        RMS distance (m) of the (decontextualized) demonstrations from the mean at each
+        sample. A centre of curvature closer to the mean than twice the spread is one the
+        demonstrations pass on both sides of (a tight turn, e.g. at a touch): it is not used.
 
     Returns
     -------
@@ -230,57 +426,129 @@ def find_segments(
     """
     p = as_points(positions, "positions", min_points=2 * margin + 1)
     n = len(p)
-    radius = as_finite_array(curvature.radius, "curvature.radius", ndim=1)
-    centers = as_points(curvature.centers, "curvature.centers")
-    binormals = as_points(curvature.binormals, "curvature.binormals")
-    if not len(radius) == len(centers) == len(binormals) == n:
+    fields = {
+        name: as_finite_array(getattr(curvature, name), f"curvature.{name}")
+        for name in ("kappa", "normals", "binormals", "speed")
+    }
+    if any(len(v) != n for v in fields.values()):
         raise InvalidInputError(
-            f"curvature has {len(radius)} samples but positions has {n}; evaluate both on "
-            "the same time grid"
+            f"curvature has {len(fields['kappa'])} samples but positions has {n}; evaluate "
+            "both on the same time grid"
         )
-    seed = int(check_rng(rng).integers(2**31 - 1))
+    kappa, normals = fields["kappa"], as_points(fields["normals"], "curvature.normals")
+    binormals = as_points(fields["binormals"], "curvature.binormals")
+    seed = as_seed(random_state)
     n_levels = as_positive_int(n_levels, "n_levels", minimum=2)
-    filt = filtration_candidates(radius, n_levels=n_levels, margin=margin)
-    bounds = np.concatenate([[0], filt.indices, [n - 1]]).astype(int)
-    scale = max(float(np.ptp(p, axis=0).max()), np.finfo(float).tiny)
+    margin = as_positive_int(margin, "margin")
+    tolerance = as_positive_float(tolerance, "tolerance")
+    rest_speed = as_nonnegative_float(rest_speed, "rest_speed")
+    n_init = as_positive_int(n_init, "n_init")
+
+    a0, a1 = _rest_window(fields["speed"], rest_speed, 2 * margin + 1)
+    pw = p[a0:a1]
+    scale = float(np.sqrt(np.mean(np.sum((pw - pw.mean(axis=0)) ** 2, axis=1))))
+    scale = max(scale, np.finfo(float).tiny)
+    radius = 1.0 / np.maximum(kappa, 1e-12 / scale)
+    turning = binormal_turning(binormals)
+    # Near a stop (at the ends, or a touch in the middle) the curvature is undefined and its
+    # "centres" lie on the path: a segment placed there is grazed by the demos.
+    curling = (radius <= scale) & (fields["speed"] >= rest_speed * fields["speed"].max())
+    if spread is not None:
+        sigma = as_finite_array(spread, "spread", ndim=1)
+        if len(sigma) != n:
+            raise InvalidInputError(f"spread has {len(sigma)} samples, positions {n}")
+        curling &= radius > 2.0 * sigma
+    curling[:a0] = curling[a1:] = False
+    centers = p + np.minimum(radius, scale)[:, None] * normals
+
+    filt = filtration_candidates(radius[a0:a1], n_levels, margin, log_scale=True)
+    if turning[a0:a1].max() >= _PLANAR_TURN:
+        filt_b = filtration_candidates(turning[a0:a1], n_levels, margin)
+    else:
+        filt_b = Filtration(np.empty(0), float(turning[a0:a1].max()), (), ())
+    candidates = _merge(filt.candidates, filt_b.candidates, margin)
+    bounds = np.concatenate([[0], candidates, [a1 - a0 - 1]]).astype(int) + a0
 
     fitted: dict[tuple[int, int], PartPlane] = {}
 
     def plane(i: int, j: int) -> PartPlane:
         if (i, j) not in fitted:
-            a, b = bounds[i], bounds[j] + 1
+            lo, hi = bounds[i], bounds[j] + 1
             fitted[i, j] = fit_part_plane(
-                p[a:b], centers[a:b], binormals[a:b], seed, start=a, scale=scale
+                p[lo:hi], centers[lo:hi], binormals[lo:hi], curling=curling[lo:hi],
+                seed=seed, n_init=n_init, start=lo, scale=scale,
             )
         return fitted[i, j]
 
-    # Parts hold a few hundred centres: OpenMP threads in k-means cost more than they save.
-    with threadpool_limits(limits=1, user_api="openmp"):
-        table = part_cost_table(len(filt.candidates), lambda i, j: plane(i, j).residual)
-    scatter = float(np.sum((p - p.mean(axis=0)) ** 2))
-    part = partition_dp(table, tol=_RESIDUAL_RTOL * scatter)
+    # Parts hold a few hundred points: BLAS threads cost more than they save.
+    with threadpool_limits(limits=1):
+        table = part_cost_table(len(candidates), lambda i, j: plane(i, j).residual)
+    part = partition_fewest(table, (tolerance * scale) ** 2 * (a1 - a0))
     chosen = (0, *part.cuts, len(bounds) - 1)
     planes = tuple(plane(i, j) for i, j in zip(chosen[:-1], chosen[1:], strict=True))
-    segments = np.stack(
-        [
-            writhe_segment(
-                centers[pl.start : pl.stop + 1],
-                pl.dominant,
-                radius[pl.start : pl.stop + 1],
-                pl.normal,
-            )
-            for pl in planes
-        ]
-    )
+    sigma = np.zeros(n) if spread is None else sigma
+    segments = np.stack([_segment(pl, p, centers, radius, scale, slice(a0, a1), sigma, seed, n_init)
+                         for pl in planes])
     return SegmentDiscovery(
         positions=p,
         radius=radius,
+        turning=turning,
         centers=centers,
-        filtration=filt,
+        curling=curling,
+        window=(a0, a1),
+        scale=scale,
+        filtration=_shift(filt, a0),
+        turning_filtration=_shift(filt_b, a0),
+        candidates=candidates + a0,
         part_costs=table,
         partition=part,
+        tolerance=tolerance,
         cut_indices=bounds[list(part.cuts)],
         planes=planes,
         segments=segments,
         total_turning=_total_turning(p),
     )
+
+
+def _segment_clearance(seg: np.ndarray, points: np.ndarray, needed: np.ndarray) -> float:
+    """min_t (distance of point t to the segment - needed_t): < 0 when the path grazes it."""
+    a, ab = seg[0], seg[1] - seg[0]
+    t = np.clip((points - a) @ ab / max(float(ab @ ab), np.finfo(float).tiny), 0.0, 1.0)
+    return float(np.min(np.linalg.norm(points - (a + t[:, None] * ab), axis=1) - needed))
+
+
+def _segment(pl: PartPlane, p, centers, radius, scale: float, window: slice, sigma, seed: int,
+             n_init: int) -> np.ndarray:
+    """Eq. (21) for one part, placed clear of the path.
+
+    A part without curling points (straight) is centred on itself. Otherwise the segment goes
+    through the mean dominant centre; if the mean path passes closer to it than
+    max(R / 4, 2 sigma_t) -- the centres came from bends on both sides of the path, as at the
+    apex of a there-and-back motion, and the demonstrations would cross the segment -- the
+    dominant centres are split in two again and the cluster whose segment clears the path best
+    is kept, until the path clears it or no split helps.
+    """
+    sl = slice(pl.start, pl.stop + 1)
+    if not pl.dominant.any():
+        q = p[sl].mean(axis=0)
+        return np.stack([q - 0.5 * scale * pl.normal, q + 0.5 * scale * pl.normal])
+    path, sig = p[window], sigma[window]
+    mask = pl.dominant.copy()
+    idx = np.flatnonzero(mask)
+    seg = writhe_segment(centers[sl], mask, radius[sl], pl.normal)
+    clear = _segment_clearance(seg, path, np.maximum(0.25 * radius[sl][idx].mean(), 2 * sig))
+    while clear < 0 and len(idx) >= 2:
+        labels = TwoMeans(n_init=n_init, random_state=seed).fit_predict(centers[sl][idx])
+        best = None
+        for k in (0, 1):
+            sub = np.zeros_like(mask)
+            sub[idx[labels == k]] = True
+            cand = writhe_segment(centers[sl], sub, radius[sl], pl.normal)
+            c = _segment_clearance(cand, path, np.maximum(0.25 * radius[sl][sub].mean(), 2 * sig))
+            if best is None or c > best[0]:
+                best = (c, cand, sub)
+        if best[0] <= clear:
+            break
+        clear, seg, mask = best
+        idx = np.flatnonzero(mask)
+    return seg

@@ -115,11 +115,38 @@ def test_constant_and_monotone_profiles_have_no_candidates():
     assert ramp.candidates == ()  # its only "peak" is the last sample
 
 
+def test_threshold_is_always_reachable():
+    # Mostly at its maximum with a few dips: mean + std lies above eps_max (the clipped radii of
+    # a percentile clip did this), yet the highest peak must remain a candidate.
+    r = np.full(200, 5.0)
+    r[[40, 41, 42, 120, 121]] = 0.0
+    mean_std = r.mean() + r.std()
+    filt = filtration_candidates(r)
+    assert mean_std > filt.levels[-1]
+    assert filt.threshold == pytest.approx(filt.levels[-1])
+    assert len(filt.candidates) >= 1
+
+
+def test_log_scale_is_the_filtration_of_log_reported_in_units():
+    rng = np.random.default_rng(4)
+    r = np.exp(_bumps(300, [60, 150, 240], [3.0, 6.0, 1.5], 8.0, base=-2.0)
+               + 0.01 * rng.standard_normal(300))
+    lin, log = filtration_candidates(np.log(r)), filtration_candidates(r, log_scale=True)
+    np.testing.assert_allclose(log.levels, np.exp(lin.levels))
+    assert log.threshold == pytest.approx(np.exp(lin.threshold))
+    assert [c.index for c in log.candidates] == [c.index for c in lin.candidates]
+    np.testing.assert_allclose([c.max_level for c in log.candidates],
+                               [np.exp(c.max_level) for c in lin.candidates])
+    # On the linear scale the largest bump sets every level and hides the others.
+    assert len(filtration_candidates(r).candidates) < len(log.candidates)
+
+
 def test_bad_input():
     with pytest.raises(InvalidInputError, match="NaN"):
         filtration_candidates(np.array([1.0, np.nan, 2.0, 1.0]))
-    with pytest.raises(InvalidInputError, match=">= 0"):
-        filtration_candidates(np.array([1.0, -2.0, 2.0, 1.0]))
+    with pytest.raises(InvalidInputError, match="> 0"):
+        filtration_candidates(np.array([1.0, -2.0, 2.0, 1.0]), log_scale=True)
+    assert filtration_candidates(np.array([1.0, -2.0, 2.0, 1.0, 0.5])).levels.size
     with pytest.raises(InvalidInputError, match="at least 3"):
         filtration_candidates(np.array([1.0, 2.0]))
     with pytest.raises(InvalidInputError, match="n_levels"):

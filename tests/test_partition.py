@@ -7,7 +7,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from model.errors import InvalidInputError
-from model.partition import part_cost_table, partition_dp, partition_exhaustive
+from model.partition import (
+    part_cost_table,
+    partition_dp,
+    partition_exhaustive,
+    partition_fewest,
+)
 from model.segments import find_segments
 
 
@@ -22,8 +27,8 @@ def _random_table(rng, m):
 def frenet_curve(radius_of_s, torsion_of_s, length, n):
     """Integrate Frenet-Serret for a curve with prescribed R(s) and torsion (arc length s, m).
 
-    Returns positions and a curvature-like record (radius, centres, binormals) built from the
-    exact frame, independent of any finite differencing.
+    Returns positions and a curvature-like record (kappa, radius, centres, normals, unit
+    binormals, unit speed) built from the exact frame, independent of any finite differencing.
     """
 
     def rhs(s, x):
@@ -36,7 +41,8 @@ def frenet_curve(radius_of_s, torsion_of_s, length, n):
     sol = solve_ivp(rhs, (0, length), x0, t_eval=s, rtol=1e-10, atol=1e-12, max_step=0.01)
     y, nn, b = sol.y[:3].T, sol.y[6:9].T, sol.y[9:12].T
     radius = radius_of_s(s)
-    return y, SimpleNamespace(radius=radius, centers=y + radius[:, None] * nn, binormals=b)
+    return y, SimpleNamespace(kappa=1.0 / radius, radius=radius, centers=y + radius[:, None] * nn,
+                              normals=nn, binormals=b, speed=np.ones(len(s)))
 
 
 def _structured_curve(rng, n_bumps, n=500):
@@ -86,14 +92,35 @@ def test_dp_cost_is_h_of_its_own_cuts():
 def test_dp_matches_exhaustive_on_structured_profiles(n_bumps):
     rng = np.random.default_rng(n_bumps)
     y, curv = _structured_curve(rng, n_bumps, n=40 * (n_bumps + 1))
-    disc = find_segments(y, curv, rng=np.random.default_rng(0))
-    m = len(disc.filtration.candidates)
-    assert m == n_bumps  # every straightening is a candidate
-    ex = partition_exhaustive(disc.part_costs, tol=disc.partition.tol)
-    assert disc.partition.cuts == ex.cuts
-    assert disc.partition.cost == pytest.approx(ex.cost, rel=1e-12)
-    # Every torsion switch changes the plane, so cutting at the peaks pays off.
+    disc = find_segments(y, curv, random_state=0)
+    assert len(disc.filtration.candidates) == n_bumps  # every straightening is a candidate
+    ex = partition_exhaustive(disc.part_costs)
+    np.testing.assert_allclose(disc.partition.best_residual_per_k, ex.best_residual_per_k,
+                               rtol=1e-12)
+    assert disc.partition.cuts_per_k == ex.cuts_per_k
+    # Torsion switches at the peaks change the plane, so cutting pays off.
     assert len(disc.partition.cuts) >= 1
+
+
+def test_fewest_rule_against_its_definition():
+    rng = np.random.default_rng(7)
+    for m in (3, 6, 9):
+        table = _random_table(rng, m)
+        ex = partition_exhaustive(table)
+        d_k = ex.best_residual_per_k
+        for budget in (0.0, *np.quantile(d_k, [0.2, 0.5, 0.9]), 2 * d_k.max()):
+            got = partition_fewest(table, budget, band=0.3)
+            bound = max(budget, 1.3**2 * d_k.min())
+            k = min(k for k in range(m + 1) if d_k[k] <= bound)  # brute force
+            assert got.cuts == ex.cuts_per_k[k] and got.rule == "fewest"
+            assert got.residual == pytest.approx(d_k[k])
+            assert got.cost == pytest.approx(d_k[k] * (1 + k / m))
+    # The paper's penalty keeps cutting where the budget stops.
+    table = np.full((6, 6), np.inf)
+    iu = np.triu_indices(6, k=1)
+    table[iu] = (iu[1] - iu[0]) ** 3.0  # every cut lowers D a little
+    assert len(partition_dp(table).cuts) == 4
+    assert partition_fewest(table, 200.0).cuts == ()
 
 
 def test_an_oscillating_profile_of_one_plane_needs_no_cut():
@@ -101,8 +128,9 @@ def test_an_oscillating_profile_of_one_plane_needs_no_cut():
     y, curv = frenet_curve(
         lambda s: 0.5 + 3.0 * np.sin(np.asarray(s) * 2.0) ** 8, lambda s: 0.0 * s, 9.0, 600
     )
-    disc = find_segments(y, curv, rng=rng)
+    disc = find_segments(y, curv, random_state=rng)
     assert len(disc.filtration.candidates) >= 2
+    assert disc.turning_filtration.candidates == ()  # planar: the osculating plane never turns
     assert disc.partition.cuts == ()  # planar curve: D = 0 for every subset, fewest cuts win
     assert disc.segments.shape == (1, 2, 3)
 
@@ -120,6 +148,8 @@ def test_part_cost_table_calls_each_part_once():
 
 
 def test_bad_tables():
+    with pytest.raises(InvalidInputError, match="max_residual"):
+        partition_fewest(np.zeros((3, 3)), -1.0)
     with pytest.raises(InvalidInputError, match="square"):
         partition_dp(np.zeros((3, 4)))
     bad = np.zeros((4, 4))
