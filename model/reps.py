@@ -2,7 +2,18 @@
 
 One update takes the rewards of a batch of sampled parameter vectors, finds the temperature
 ``eta`` that keeps the new sample weighting within a KL bound ``epsilon`` of the uniform one, and
-refits the Gaussian search distribution by weighted maximum likelihood.
+refits the Gaussian search distribution by weighted maximum likelihood. The parameter vectors can
+be anything a Gaussian is searched over: ProMP weights, or [w; s] whose weights come from
+p(omega | w, s) (:meth:`model.writhe_promp.WritheProMP.sample` in ``conditioned`` mode).
+
+The temperature (docs/design.md, "REPS temperature"): the dual g(eta) is convex and
+g'(eta) = epsilon - KL(d_eta || uniform), with KL decreasing in eta from log(N / #argmax R) (all
+weight on the best samples) to 0. So the optimum is the root of KL(eta) = epsilon, found by a
+bracketed scalar search (Brent) on log eta; when even the greedy limit keeps
+KL <= epsilon the bound is inactive and the weights are uniform over the best samples. Either way
+KL(d || uniform) <= epsilon, which a gradient search on log eta did not guarantee: L-BFGS-B
+stopped at its lower bound where the dual is flat and put all the weight on one sample,
+KL = log N > epsilon (seen with skewed rewards at epsilon >= 1).
 """
 
 from __future__ import annotations
@@ -10,11 +21,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import minimize
+from scipy.optimize import brentq
 
 from model.errors import InsufficientDataError, InvalidInputError
 
-_ETA_MIN = 1e-10
+# The root of KL(eta) = epsilon is bracketed in log(eta / spread) within these decades.
+_LOG_ETA_RANGE = (-60.0, 60.0)
+# Relative accuracy of the root in eta: KL is met to far better than epsilon * 1e-3.
+_XTOL = 1e-12
 
 
 @dataclass(frozen=True)
@@ -24,11 +38,11 @@ class REPSUpdate:
     Attributes
     ----------
     eta : float
-        Temperature at the optimum of the dual.
+        Temperature at the optimum of the dual (0 in the greedy limit, inf for equal rewards).
     weights : ndarray, shape (n_samples,)
         Normalized sample weights ``d_i``, summing to one.
     kl : float
-        ``KL(d || uniform)`` in nats; equals ``epsilon`` when the bound is active.
+        ``KL(d || uniform)`` in nats; <= ``epsilon``, equal to it when the bound is active.
     mean : ndarray, shape (dim,)
         Weighted mean of the samples.
     cov : ndarray, shape (dim, dim)
@@ -72,8 +86,19 @@ def reps_dual(eta: float, rewards: np.ndarray, epsilon: float) -> tuple[float, f
     return float(value), float(gradient)
 
 
+def _kl_of(a: np.ndarray) -> float:
+    """KL(d || uniform) of d ~ exp(a), a = (R - max R) / eta <= 0, from log-weights (stable)."""
+    lse = float(np.log(np.exp(a).sum()))
+    logd = a - lse
+    return float(np.sum(np.exp(logd) * (logd + np.log(a.size))))
+
+
 def reps_weights(rewards: np.ndarray, epsilon: float) -> tuple[float, np.ndarray]:
-    """Minimize the REPS dual over ``eta > 0`` (L-BFGS-B, analytic gradient).
+    """The REPS temperature and sample weights, KL(d || uniform) <= epsilon guaranteed.
+
+    Solves KL(d_eta || uniform) = epsilon for eta (the dual's stationarity condition, module
+    docstring) by Brent's method on log eta within a bracket; when the bound cannot be active
+    (epsilon >= log(N / #best)), returns eta = 0 and uniform weights on the best samples.
 
     Parameters
     ----------
@@ -84,6 +109,7 @@ def reps_weights(rewards: np.ndarray, epsilon: float) -> tuple[float, np.ndarray
     Returns
     -------
     eta : float
+        Temperature (0: the greedy limit; inf: all rewards equal).
     weights : ndarray, shape (n_samples,)
         ``d_i proportional to exp((R_i - max R) / eta)``, normalized.
     """
@@ -96,27 +122,32 @@ def reps_weights(rewards: np.ndarray, epsilon: float) -> tuple[float, np.ndarray
         raise InvalidInputError("REPS rewards contain NaN or inf; check the reward function")
     if not (np.isfinite(epsilon) and epsilon > 0):
         raise InvalidInputError(f"epsilon must be a positive KL bound in nats, got {epsilon}")
-    spread = float(np.ptp(rewards))
     n = rewards.size
+    gap = rewards - rewards.max()  # <= 0
+    spread = float(-gap.min())
     if spread == 0.0:
         return np.inf, np.full(n, 1.0 / n)
-    # Optimize log(eta): the dual is convex in eta but spans many decades of it.
-    def fun(log_eta: np.ndarray) -> tuple[float, np.ndarray]:
-        eta = float(np.exp(log_eta[0]))
-        value, grad = reps_dual(eta, rewards, epsilon)
-        return value, np.array([grad * eta])
+    best = gap == 0.0
+    if epsilon >= np.log(n / best.sum()):
+        return 0.0, best / best.sum()
 
-    result = minimize(
-        fun,
-        x0=np.array([np.log(spread)]),
-        jac=True,
-        method="L-BFGS-B",
-        bounds=[(np.log(_ETA_MIN * spread), np.log(1e6 * spread))],
-        options={"ftol": 1e-14, "gtol": 1e-12, "maxiter": 500},
-    )
-    eta = float(np.exp(result.x[0]))
-    weights = np.exp((rewards - rewards.max()) / eta)
-    return eta, weights / weights.sum()
+    def excess(log_eta: float) -> float:  # KL - epsilon, decreasing in log eta
+        return _kl_of(gap / (spread * np.exp(log_eta))) - epsilon
+
+    lo, hi = _LOG_ETA_RANGE
+    if excess(lo) <= 0.0:  # KL already within the bound at the smallest temperature
+        log_eta = lo
+    elif excess(hi) >= 0.0:  # cannot happen for epsilon > 0 (KL -> 0), kept for safety
+        log_eta = hi
+    else:
+        log_eta = brentq(excess, lo, hi, xtol=_XTOL, rtol=4 * np.finfo(float).eps)
+        # Brent's root may sit a rounding step on the wrong side: step to the safe one.
+        while excess(log_eta) > 0.0:
+            log_eta += 1e-12 * max(1.0, abs(log_eta))
+    eta = spread * float(np.exp(log_eta))
+    a = gap / eta
+    w = np.exp(a - a.max())
+    return eta, w / w.sum()
 
 
 def reps_update(
@@ -130,7 +161,7 @@ def reps_update(
     Parameters
     ----------
     samples : array_like, shape (n_samples, dim)
-        Parameter vectors that were executed.
+        Parameter vectors that were executed (any dimension: weights, [w; s], ...).
     rewards : array_like, shape (n_samples,)
         Their returns (higher is better).
     epsilon : float
@@ -161,5 +192,6 @@ def reps_update(
     denom = max(1.0 - float(d @ d), 1e-12)
     cov = (centred.T * d) @ centred / denom
     cov = 0.5 * (cov + cov.T) + regularization * np.eye(samples.shape[1])
-    kl = float(np.sum(d * np.log(np.maximum(d * d.size, 1e-300))))
+    nz = d > 0
+    kl = float(np.sum(d[nz] * np.log(d[nz] * d.size)))
     return REPSUpdate(eta=eta, weights=d, kl=kl, mean=mean, cov=cov)

@@ -37,6 +37,57 @@ def test_optimum_matches_a_bounded_scalar_search():
     assert eta == pytest.approx(ref.x, rel=1e-4)
 
 
+def _skewed_rewards(rng, n):
+    """Log-normal rewards, or a bulk with one far outlier (both signs of skew)."""
+    kind = rng.integers(3)
+    if kind == 0:
+        return rng.lognormal(0.0, rng.uniform(0.5, 3.0), n)
+    if kind == 1:
+        return -rng.lognormal(0.0, rng.uniform(0.5, 3.0), n)
+    r = rng.normal(size=n)
+    r[rng.integers(n)] += rng.choice([-1, 1]) * 10 ** rng.uniform(1, 4)
+    return r
+
+
+def test_kl_never_exceeds_epsilon_on_skewed_rewards():
+    rng = np.random.default_rng(5)
+    active = 0
+    for _ in range(400):
+        n = int(rng.integers(5, 60))
+        rewards = _skewed_rewards(rng, n)
+        epsilon = float(rng.uniform(0.1, 3.0))
+        upd = reps_update(rng.normal(size=(n, 3)), rewards, epsilon=epsilon)
+        assert upd.kl <= epsilon * (1 + 1e-3), (epsilon, upd.kl, upd.eta)
+        greedy = np.log(n / np.sum(rewards == rewards.max()))
+        if epsilon < greedy:  # the bound is active: met, not just respected
+            active += 1
+            assert upd.kl == pytest.approx(epsilon, rel=1e-6)
+        else:
+            assert upd.eta == 0.0 and upd.kl == pytest.approx(greedy)
+        assert np.all(np.isfinite(upd.mean)) and np.all(np.isfinite(upd.cov))
+    assert active > 300
+
+
+def test_the_optimum_minimizes_the_dual():
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        rewards, epsilon = _skewed_rewards(rng, 20), float(rng.uniform(0.1, 2.0))
+        eta, _ = reps_weights(rewards, epsilon)
+        if eta == 0.0:
+            continue
+        g = reps_dual(eta, rewards, epsilon)[0]
+        for factor in (0.9, 0.99, 1.01, 1.1):
+            assert reps_dual(eta * factor, rewards, epsilon)[0] >= g - 1e-12 * abs(g)
+
+
+def test_generic_over_the_search_dimension():
+    rng = np.random.default_rng(7)
+    rewards = rng.normal(size=30)
+    for dim in (1, 5, 40):
+        upd = reps_update(rng.normal(size=(30, dim)), rewards, epsilon=0.5)
+        assert upd.mean.shape == (dim,) and upd.cov.shape == (dim, dim)
+
+
 def test_weighted_ml_matches_explicit_sums():
     rng = np.random.default_rng(3)
     samples = rng.normal(size=(20, 3))
