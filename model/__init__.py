@@ -11,8 +11,10 @@ from model.errors import (
 from model.gaussian import Gaussian, decontextualize
 from model.metrics import diversity, mean_squared_acceleration, reward
 from model.promp import ProMP
+from model.rest import REST_MODES
 from model.segments import find_segments
 from model.writhe import gli_matrix, linking_number, polyline_writhe, segment_gli
+from model.writhe_basis import WritheBasis
 from model.writhe_promp import MODES, WritheProMP, WritheSamples
 from model.writhe_vector import writhe_vectors
 
@@ -25,7 +27,9 @@ __all__ = [
     "ModelError",
     "NotFittedError",
     "ProMP",
+    "REST_MODES",
     "SingularCovarianceError",
+    "WritheBasis",
     "WritheProMP",
     "WritheSamples",
     "curvature_from_derivatives",

@@ -18,7 +18,7 @@ from scipy import linalg
 from ._validation import as_finite_array, as_nonnegative_float, as_positive_int, check_rng
 from .errors import InsufficientDataError, InvalidInputError, SingularCovarianceError
 
-__all__ = ["Gaussian", "decontextualize"]
+__all__ = ["Gaussian", "context_gain", "decontextualize"]
 
 Block = str | slice | Sequence[int] | Sequence[str] | np.ndarray
 
@@ -215,13 +215,10 @@ class Gaussian:
         return cls(X.mean(axis=0), np.cov(X, rowvar=False, bias=True), blocks, regularization)
 
 
-def decontextualize(
+def context_gain(
     weights: ArrayLike, contexts: ArrayLike, regularization: float = 1e-9
-) -> np.ndarray:
-    """Remove the linear dependence of ProMP weights on the context, Eqs. (13)-(16).
-
-    nu_k = omega_k - Sigma_ws Sigma_s^-1 (s_k - mu_s) (Eq. (15)), with the ML joint Gaussian of
-    [omega; s] (Eq. (13)) and a Cholesky solve. The mean of nu equals the mean of omega.
+) -> tuple[np.ndarray, np.ndarray]:
+    """Sigma_ws Sigma_s^-1 and mu_s of the ML joint Gaussian of [omega; s] (Eqs. (13)-(14)).
 
     Parameters
     ----------
@@ -232,8 +229,9 @@ def decontextualize(
 
     Returns
     -------
-    numpy.ndarray, shape (n, d_w)
-        Decontextualized weights nu.
+    gain : numpy.ndarray, shape (d_w, d_s)
+        omega_k = nu_k + gain (s_k - mu_s) (Eq. (14)).
+    mu_s : numpy.ndarray, shape (d_s,)
 
     Raises
     ------
@@ -267,5 +265,36 @@ def decontextualize(
         )
     Wc = W - W.mean(axis=0)
     factor = _cho(Sc.T @ Sc / n, as_nonnegative_float(regularization, "regularization"), "s")
-    # Sigma_ws Sigma_s^-1 (s_k - mu_s) for all k at once: (Sc Sigma_s^-1) Sigma_sw.
-    return W - linalg.cho_solve(factor, Sc.T, check_finite=False).T @ (Sc.T @ Wc / n)
+    return linalg.cho_solve(factor, Sc.T @ Wc / n, check_finite=False).T, S.mean(axis=0)
+
+
+def decontextualize(
+    weights: ArrayLike, contexts: ArrayLike, regularization: float = 1e-9
+) -> np.ndarray:
+    """Remove the linear dependence of ProMP weights on the context, Eqs. (13)-(16).
+
+    nu_k = omega_k - Sigma_ws Sigma_s^-1 (s_k - mu_s) (Eq. (15)), with the ML joint Gaussian of
+    [omega; s] (Eq. (13)) and a Cholesky solve (:func:`context_gain`). The mean of nu equals the
+    mean of omega.
+
+    Parameters
+    ----------
+    weights : array_like, shape (n, d_w)
+    contexts : array_like, shape (n, d_s) or (n,)
+    regularization : float
+        Relative diagonal jitter on Sigma_s.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n, d_w)
+        Decontextualized weights nu.
+
+    Raises
+    ------
+    SingularCovarianceError
+        If context columns are constant or collinear (named in the message).
+    """
+    gain, mu_s = context_gain(weights, contexts, regularization)
+    S = as_finite_array(contexts, "contexts", ndim=(1, 2))
+    S = S[:, None] if S.ndim == 1 else S
+    return as_finite_array(weights, "weights", ndim=2) - (S - mu_s) @ gain.T

@@ -9,7 +9,11 @@ derivatives divided by T (and T^2).
 Estimation: per-demo weights by ridge least squares, (Phi^T Phi + ridge I)^-1 Phi^T y, in one
 batched solve; mu_omega the sample mean; Sigma_omega the maximum-likelihood sample covariance
 (1 / n_demos) plus ``cov_regularization`` * I (a covariance of N demos has rank <= N - 1);
-Sigma_y the ML covariance of the fit residuals over all demos and steps (Eq. (2)-(3)).
+Sigma_y the ML covariance of the fit residuals over all demos and steps (Eq. (2)-(3)). When the
+demonstrations start and/or end at rest (``rest="auto"``), each demo's weights are the ridge fit
+within the null space of the rest constraints H omega = 0 (zero velocity and acceleration
+there, :mod:`model.rest`) and the jitter is added within it, so every mean and sample starts and
+ends at rest too.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from collections.abc import Iterable, Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import linalg
+from sklearn.base import BaseEstimator
 
 from ._validation import (
     as_demos,
@@ -39,6 +44,8 @@ from .errors import (
     SingularCovarianceError,
 )
 from .gaussian import Gaussian
+from .rest import REST_MODES, rest_ends, rest_matrix, rest_null_space
+from .state import StateReader
 
 __all__ = ["ProMP"]
 
@@ -46,7 +53,7 @@ Demos = ArrayLike | Sequence[ArrayLike]
 Times = ArrayLike | Sequence[ArrayLike] | None
 
 
-class ProMP:
+class ProMP(BaseEstimator):
     """ProMP over n_dofs dimensions with normalized Gaussian RBFs in phase (Eqs. (1)-(3)).
 
     Parameters
@@ -65,6 +72,13 @@ class ProMP:
         Added to the diagonal of the weight covariance (units of the weights squared, m^2).
     width : float, optional
         RBF standard deviation in phase units (see :class:`~model.basis.RBFBasis`).
+    rest : str, default "auto"
+        Ends at which the weights are constrained to rest (:data:`model.rest.REST_MODES`):
+        ``"auto"`` the ends at which the demonstrations rest (:func:`model.rest.demos_at_rest`),
+        ``"both"``, ``"start"``, ``"end"``, or ``"none"`` (off).
+    rest_order : int, default 2
+        1: zero velocity at those ends; 2: zero velocity and acceleration (docs/design.md,
+        "Plans at rest").
 
     Attributes
     ----------
@@ -80,46 +94,67 @@ class ProMP:
         The demos' time grid (s): their mean grid when all have equal length, else a uniform
         grid over [0, duration_] with the mean number of steps.
     n_steps_ : int
+    rest_ends_ : tuple of str
+        The ends (``"start"``, ``"end"``) ``mean_`` and ``cov_`` are conditioned to rest at.
     """
 
     def __init__(
         self,
         n_basis: int = 20,
+        *,
         ridge: float = 1e-6,
         cov_regularization: float = 1e-6,
         width: float | None = None,
+        rest: str = "auto",
+        rest_order: int = 2,
     ):
         self.n_basis = n_basis
         self.ridge = ridge
         self.cov_regularization = cov_regularization
         self.width = width
+        self.rest = rest
+        self.rest_order = rest_order
 
     # ----------------------------------------------------------------- fitting
     def _basis(self) -> RBFBasis:
         return self.basis_ if hasattr(self, "basis_") else RBFBasis(self.n_basis, self.width)
 
-    def _solve_weights(self, basis: RBFBasis, ts, ys):
-        """Batched ridge LS: weights (n_demos, n_w) and residuals (n_demos, n_max, n_dofs)."""
-        nb, ridge = basis.n_basis, as_nonnegative_float(self.ridge, "ridge")
+    def _solve_weights(self, basis: RBFBasis, ts, ys, null: np.ndarray):
+        """Batched ridge LS within span(null): weights (n_demos, n_w), residuals (n, n_max, d).
+
+        ``null`` (n_basis, m) is an orthonormal basis of the allowed weights of one DoF (the
+        rest constraints' null space, or the identity): omega_d = null @ z_d, with z_d the ridge
+        fit of the reduced basis Phi @ null (||omega_d|| = ||z_d||, so the ridge is unchanged).
+        """
+        ridge = as_nonnegative_float(self.ridge, "ridge")
+        nb, m = null.shape
         n_max, n_dofs, N = max(len(y) for y in ys), ys[0].shape[1], len(ys)
-        reg = ridge * np.eye(nb)
+        reg = ridge * np.eye(m)
         if all(t is ts[0] or np.array_equal(t, ts[0]) for t in ts):
             # One phase grid: one Gram matrix, every demo and DoF a column of one solve.
-            Phi = basis(ts[0] / ts[0][-1])[0]
+            Phi = basis(ts[0] / ts[0][-1])[0] @ null
             Y = np.stack(ys)  # (N, n, n_dofs)
             rhs = Phi.T @ Y.transpose(1, 0, 2).reshape(len(Phi), N * n_dofs)
-            W = linalg.solve(Phi.T @ Phi + reg, rhs, assume_a="pos")  # (nb, N * n_dofs)
-            W = W.reshape(nb, N, n_dofs).transpose(1, 0, 2)  # (N, nb, n_dofs)
-            return W.transpose(0, 2, 1).reshape(N, n_dofs * nb), Y - Phi @ W
+            Z = linalg.solve(Phi.T @ Phi + reg, rhs, assume_a="pos")  # (m, N * n_dofs)
+            Z = Z.reshape(m, N, n_dofs).transpose(1, 0, 2)  # (N, m, n_dofs)
+            W = null @ Z  # (N, nb, n_dofs)
+            return W.transpose(0, 2, 1).reshape(N, n_dofs * nb), Y - Phi @ Z
         # Zero-padded rows add nothing to Phi^T Phi or Phi^T y, so ragged demos batch exactly.
-        Phi = np.zeros((N, n_max, nb))
+        Phi = np.zeros((N, n_max, m))
         Y = np.zeros((N, n_max, n_dofs))
         for k, (t, y) in enumerate(zip(ts, ys, strict=True)):
-            Phi[k, : len(t)] = basis(t / t[-1])[0]
+            Phi[k, : len(t)] = basis(t / t[-1])[0] @ null
             Y[k, : len(t)] = y
         PhiT = np.swapaxes(Phi, 1, 2)
-        W = np.linalg.solve(PhiT @ Phi + reg, PhiT @ Y)  # (N, nb, n_dofs)
-        return np.swapaxes(W, 1, 2).reshape(N, n_dofs * nb), Y - Phi @ W
+        Z = np.linalg.solve(PhiT @ Phi + reg, PhiT @ Y)  # (N, m, n_dofs)
+        W = null @ Z
+        return np.swapaxes(W, 1, 2).reshape(N, n_dofs * nb), Y - Phi @ Z
+
+    def _null(self) -> np.ndarray:
+        """Allowed weights of one DoF: the rest null space once fitted, else everything."""
+        if hasattr(self, "rest_ends_"):
+            return rest_null_space(self.basis_, self.rest_ends_, self.rest_order)
+        return np.eye(as_positive_int(self.n_basis, "n_basis"))
 
     def _check_demos(self, demos, times):
         ts, ys = as_demos(demos, times)
@@ -140,7 +175,7 @@ class ProMP:
         ``demos`` and ``times`` as in :meth:`fit`.
         """
         ts, ys = self._check_demos(demos, times)
-        return self._solve_weights(self._basis(), ts, ys)[0]
+        return self._solve_weights(self._basis(), ts, ys, self._null())[0]
 
     def fit(self, demos: Demos, times: Times = None) -> ProMP:
         """Fit (mu_omega, Sigma_omega, Sigma_y) of Eqs. (1)-(2) by maximum likelihood.
@@ -158,20 +193,23 @@ class ProMP:
         ProMP
             self, fitted.
         """
-        for attr in ("basis_", "n_dofs_"):
+        for attr in ("basis_", "n_dofs_", "rest_ends_"):
             self.__dict__.pop(attr, None)
         ts, ys = self._check_demos(demos, times)
         if len(ys) < 2:
             raise InsufficientDataError(f"fitting a ProMP needs >= 2 demos, got {len(ys)}")
         reg = as_nonnegative_float(self.cov_regularization, "cov_regularization")
         basis = RBFBasis(self.n_basis, self.width)
-        W, resid = self._solve_weights(basis, ts, ys)
+        ends = rest_ends(self.rest, ts, ys)
+        null = rest_null_space(basis, ends, self.rest_order)
+        W, resid = self._solve_weights(basis, ts, ys, null)
         n_steps = np.array([len(t) for t in ts])
         self.basis_ = basis
         self.n_dofs_ = ys[0].shape[1]
+        self.rest_ends_ = ends
         self.weights_ = W
         self.mean_ = W.mean(axis=0)
-        self.cov_ = np.cov(W, rowvar=False, bias=True) + reg * np.eye(W.shape[1])
+        self.cov_ = np.cov(W, rowvar=False, bias=True) + reg * self.weight_projector()
         r = resid.reshape(-1, self.n_dofs_)
         self.noise_cov_ = r.T @ r / n_steps.sum()
         self.duration_ = float(np.mean([t[-1] for t in ts]))
@@ -181,6 +219,32 @@ class ProMP:
             self.times_ = np.linspace(0.0, self.duration_, int(round(n_steps.mean())))
         self.n_steps_ = len(self.times_)
         return self
+
+    def rest_matrix(self) -> np.ndarray:
+        """H of :mod:`model.rest` for ``rest_ends_``: ``H @ omega = 0`` is rest at those ends.
+
+        Returns
+        -------
+        ndarray, shape (n_constraints, n_dofs * n_basis)
+            Rows: phase derivatives of orders 1..``rest_order`` at each end, for every DoF.
+        """
+        if not hasattr(self, "rest_ends_"):
+            raise NotFittedError("this ProMP is not fitted yet; call fit(demos) first")
+        return rest_matrix(self.basis_, self.n_dofs_, self.rest_ends_, self.rest_order)
+
+    def weight_projector(self) -> np.ndarray:
+        """Orthogonal projector onto the weights that satisfy the rest constraints.
+
+        Returns
+        -------
+        ndarray, shape (n_w, n_w)
+            I_d kron N N^T with N from :func:`model.rest.rest_null_space`; the identity when
+            no end rests. ``cov_`` is supported on its range.
+        """
+        if not hasattr(self, "rest_ends_"):
+            raise NotFittedError("this ProMP is not fitted yet; call fit(demos) first")
+        null = self._null()
+        return np.kron(np.eye(self.n_dofs_), null @ null.T)
 
     # -------------------------------------------------------------- evaluation
     def _check_fitted(self):
@@ -196,7 +260,7 @@ class ProMP:
 
     def _phi(self, times, duration, derivative: int) -> np.ndarray:
         """d^k Phi / dt^k at ``times`` (s): shape (n_steps, n_basis), units 1/s^k."""
-        if derivative not in (0, 1, 2):
+        if isinstance(derivative, bool) or derivative not in (0, 1, 2):
             raise InvalidInputError(f"derivative must be 0, 1 or 2, got {derivative!r}")
         t, T = self._times(times, duration)
         return self.basis_(t / T)[derivative] / T**derivative
@@ -293,19 +357,20 @@ class ProMP:
         self._check_fitted()
         return Gaussian(self.mean_, self.cov_)
 
-    def sample_weights(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """Draw ``n`` weight vectors from Eq. (2), shape (n, n_w)."""
+    def sample_weights(self, n: int, *, rng: np.random.Generator) -> np.ndarray:
+        """Draw ``n`` weight vectors from Eq. (2), shape (n, n_w), with the Generator ``rng``."""
         return self.weight_distribution().sample(n, rng)
 
     def sample(
         self,
         n: int,
+        *,
         rng: np.random.Generator,
         times: ArrayLike | None = None,
         duration: float | None = None,
     ) -> np.ndarray:
         """Sample ``n`` trajectories' positions (n, n_steps, n_dofs), without Sigma_y noise."""
-        w = self.sample_weights(n, rng)
+        w = self.sample_weights(n, rng=rng)
         return self._eval(w, self._phi(times, duration, 0))
 
     def condition_via_points(self, via_points: Iterable) -> ProMP:
@@ -358,3 +423,70 @@ class ProMP:
         w = self.mean_ if weights is None else as_finite_array(weights, "weights", ndim=1)
         pos, vel, acc = self.trajectory(w, times, duration)
         return curvature_from_derivatives(pos, vel, acc, **kw)
+
+    # ------------------------------------------------------------------ state
+    def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """The fitted state: JSON-able ``meta`` and float ``arrays`` (see :meth:`from_state`)."""
+        self._check_fitted()
+        meta = {
+            "params": self.get_params(),
+            "n_dofs": int(self.n_dofs_),
+            "rest_ends": list(self.rest_ends_),
+        }
+        arrays = {
+            "weights": self.weights_,
+            "mean": self.mean_,
+            "cov": self.cov_,
+            "noise_cov": self.noise_cov_,
+            "times": self.times_,
+            "duration": np.asarray(self.duration_, dtype=float),
+        }
+        return meta, arrays
+
+    @classmethod
+    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray], what: str = "promp") -> ProMP:
+        """A fitted ProMP from :meth:`to_state`'s output, every field checked.
+
+        Raises
+        ------
+        InvalidInputError
+            Naming the field that is missing, of the wrong type or shape, NaN/inf, out of
+            range (durations <= 0, empty or non-increasing time grids, absurd sizes) or not a
+            symmetric PSD covariance.
+        """
+        r = StateReader(meta, arrays, what)
+        p = StateReader(r.value("params", dict), {}, f"{what} params")
+        promp = cls(
+            p.integer("n_basis", 1, 10_000),
+            ridge=p.number("ridge", 0.0),
+            cov_regularization=p.number("cov_regularization", 0.0),
+            width=p.number("width", 0.0, allow_none=True),
+            rest=p.choice("rest", REST_MODES),
+            rest_order=p.integer("rest_order", 1, 2),
+        )
+        if promp.width is not None and promp.width <= 0:
+            raise p.fail("'width' must be > 0")
+        unknown = set(r.meta_values["params"]) - set(promp.get_params())
+        if unknown:
+            raise p.fail(f"unknown parameters {sorted(unknown)}")
+        n_dofs = r.integer("n_dofs", 1, 1_000)
+        n_w = n_dofs * promp.n_basis
+        ends = r.value("rest_ends", list)
+        if any(e not in ("start", "end") for e in ends) or len(set(ends)) != len(ends):
+            raise r.fail(f"'rest_ends' must list distinct 'start'/'end', got {ends!r}")
+        weights = r.array("weights", (None, n_w))
+        if len(weights) < 2:
+            raise r.fail("array 'weights' needs the weights of >= 2 demonstrations")
+        duration = float(r.positive("duration", ()))
+        times = r.increasing_times("times")
+        if times[-1] > duration * (1 + 1e-9):
+            raise r.fail(f"time grid ends at {times[-1]} s, after the duration {duration} s")
+        promp.basis_ = RBFBasis(promp.n_basis, promp.width)
+        promp.n_dofs_ = n_dofs
+        promp.rest_ends_ = tuple(ends)
+        promp.weights_ = weights
+        promp.mean_ = r.array("mean", (n_w,))
+        promp.cov_ = r.covariance("cov", n_w)
+        promp.noise_cov_ = r.covariance("noise_cov", n_dofs)
+        promp.times_, promp.duration_, promp.n_steps_ = times, duration, len(times)
+        return promp

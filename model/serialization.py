@@ -1,131 +1,127 @@
-"""Saving and loading a fitted :class:`~model.writhe_promp.WritheProMP` without pickle.
+"""The model file format: one ``.npz`` of float arrays plus a JSON description, never pickle.
 
-File format: one ``.npz`` (``numpy.savez``) holding float arrays plus ``meta``, a JSON string
-(0-d unicode array), read back with ``allow_pickle=False``. ``meta`` has ``format``
-(``"writhe-promp"``), ``version`` (1), ``params`` (the constructor arguments), ``promp``
-(ProMP constructor arguments and ``n_dofs``), ``n_chunks``, ``has_context`` and ``blocks``
-(name -> index list of the joint Gaussian). Arrays:
+This module knows the container only; each class turns itself into a state and back
+(``to_state`` / ``from_state``, validated by :class:`model.state.StateReader`), so nothing here
+imports a model class.
 
-- ``promp_weights (n_demos, n_w)``, ``promp_mean (n_w,)``, ``promp_cov (n_w, n_w)``,
-  ``promp_noise_cov (n_dofs, n_dofs)``, ``promp_times (n_steps,)`` (s),
-  ``promp_duration ()`` (s);
-- ``segments (n_segments, 2, 3)`` (m), ``mean_weights (n_w,)``, ``writhe (n_demos, d_w)``,
-  ``w_mean``, ``w_scale (d_w,)``; with context ``contexts (n_demos, d_s)``, ``s_mean``,
-  ``s_scale (d_s,)``;
-- ``joint_mean (d,)``, ``joint_cov (d, d)``.
-
-The segment-discovery diagnostics (``discovery_``) are not stored: a loaded model samples,
-conditions and perturbs exactly like the saved one, and ``discovery_`` is None.
+A file is a zip archive as written by ``numpy.savez``: ``meta.npy`` holds a 0-d unicode array
+with a JSON object ``{"format": "writhe-promp", "version": 2, ...}``, every other member one
+array. Reading checks, before any array is loaded, that the archive is a zip, that every member
+is a ``.npy`` whose header declares a plain numeric dtype (no objects: ``allow_pickle=False``)
+and a size within limits matching the bytes actually stored, and that the JSON parses. Anything
+else (an empty, truncated or tampered file) raises :class:`~model.errors.InvalidInputError`
+saying what is wrong; nothing in a file is ever executed.
 """
 
 from __future__ import annotations
 
-import inspect
 import json
+import zipfile
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .basis import RBFBasis
 from .errors import InvalidInputError
-from .gaussian import Gaussian
-from .promp import ProMP
-from .writhe_joint import WritheJoint
 
-if TYPE_CHECKING:
-    from .writhe_promp import WritheProMP
+__all__ = ["FORMAT", "VERSION", "read_model_file", "write_model_file"]
 
-__all__ = ["save_writhe_promp", "load_writhe_promp"]
-
-_FORMAT, _VERSION = "writhe-promp", 1
-
-
-def _params(obj) -> dict:
-    names = [p for p in inspect.signature(type(obj).__init__).parameters if p != "self"]
-    return {name: getattr(obj, name) for name in names}
+FORMAT, VERSION = "writhe-promp", 2
+# Limits of a sane model file: elements per array, JSON characters, members.
+_MAX_ELEMENTS = 50_000_000
+_MAX_META = 1_000_000
+_MAX_MEMBERS = 1_000
+_DTYPES = {np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.bool_)}
 
 
-def save_writhe_promp(model: WritheProMP, path: str | Path) -> None:
-    """Write a fitted WritheProMP to ``path`` (an ``.npz`` file, see the module docstring)."""
-    p = model.promp_
-    meta = {
-        "format": _FORMAT,
-        "version": _VERSION,
-        "params": model.get_params(),
-        "promp": {**_params(p), "n_dofs": int(p.n_dofs_)},
-        "n_chunks": int(model.n_chunks_),
-        "has_context": model.contexts_ is not None,
-        "blocks": {k: v.tolist() for k, v in model.joint_.gaussian.blocks.items()},
-    }
-    arrays = {
-        "promp_weights": p.weights_,
-        "promp_mean": p.mean_,
-        "promp_cov": p.cov_,
-        "promp_noise_cov": p.noise_cov_,
-        "promp_times": p.times_,
-        "promp_duration": np.asarray(p.duration_),
-        "segments": model.segments_,
-        "mean_weights": model.mean_weights_,
-        "writhe": model.writhe_,
-        "w_mean": model.joint_.w_mean,
-        "w_scale": model.joint_.w_scale,
-        "joint_mean": model.joint_.gaussian.mean,
-        "joint_cov": model.joint_.gaussian.cov,
-    }
-    if model.contexts_ is not None:
-        arrays.update(
-            contexts=model.contexts_, s_mean=model.joint_.s_mean, s_scale=model.joint_.s_scale
-        )
+def write_model_file(path: str | Path, meta: dict, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``meta`` (JSON-able) and ``arrays`` (numeric) to ``path``.
+
+    ``format`` and ``version`` are added to ``meta``.
+    """
+    if "meta" in arrays:
+        raise InvalidInputError("'meta' is reserved for the JSON description")
+    text = json.dumps({"format": FORMAT, "version": VERSION, **meta})
     with open(Path(path), "wb") as f:
-        np.savez(f, meta=np.asarray(json.dumps(meta)), **arrays)
+        np.savez(f, meta=np.asarray(text), **{k: np.asarray(v) for k, v in arrays.items()})
 
 
-def _promp_from(meta: dict, a) -> ProMP:
-    kwargs = {k: v for k, v in meta.items() if k != "n_dofs"}
-    p = ProMP(**kwargs)
-    p.basis_ = RBFBasis(p.n_basis, p.width)
-    p.n_dofs_ = int(meta["n_dofs"])
-    p.weights_, p.mean_, p.cov_ = a["promp_weights"], a["promp_mean"], a["promp_cov"]
-    p.noise_cov_, p.times_ = a["promp_noise_cov"], a["promp_times"]
-    p.duration_, p.n_steps_ = float(a["promp_duration"]), len(a["promp_times"])
-    return p
+def _header(zf: zipfile.ZipFile, info: zipfile.ZipInfo) -> tuple[tuple[int, ...], np.dtype]:
+    """Shape and dtype declared by one member, checked against its stored size."""
+    with zf.open(info) as f:
+        try:
+            version = np.lib.format.read_magic(f)
+            if version == (1, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+            elif version == (2, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+            else:
+                raise ValueError(f"unsupported .npy version {version}")
+        except ValueError as exc:
+            raise InvalidInputError(
+                f"member {info.filename!r} is not a valid array: {exc}"
+            ) from exc
+        offset = f.tell()
+    count = int(np.prod(shape, dtype=np.int64)) if shape else 1
+    if count > _MAX_ELEMENTS or any(s < 0 for s in shape):
+        raise InvalidInputError(f"member {info.filename!r} declares an absurd shape {shape}")
+    if dtype.kind == "U":
+        if info.filename != "meta.npy" or shape != () or dtype.itemsize > 4 * _MAX_META:
+            raise InvalidInputError(f"member {info.filename!r} holds text where numbers belong")
+    elif dtype not in _DTYPES:
+        raise InvalidInputError(f"member {info.filename!r} has dtype {dtype}, which a model "
+                                "file never holds")
+    if info.file_size != offset + count * dtype.itemsize:
+        raise InvalidInputError(
+            f"member {info.filename!r} stores {info.file_size - offset} bytes of data for "
+            f"shape {shape} ({count * dtype.itemsize} expected): truncated or tampered"
+        )
+    return shape, dtype
 
 
-def load_writhe_promp(path: str | Path) -> WritheProMP:
-    """Read a WritheProMP written by :func:`save_writhe_promp`.
+def read_model_file(path: str | Path) -> tuple[dict, dict[str, np.ndarray]]:
+    """Read a file written by :func:`write_model_file`: ``(meta, arrays)``.
 
     Raises
     ------
     InvalidInputError
-        If the file is not a writhe-promp file of a known version.
+        If the file is missing, empty, not a zip of arrays, truncated, holds a non-numeric or
+        absurdly large array, has no JSON description, or is of another format or version.
     """
-    from .writhe_promp import WritheProMP
-
-    with np.load(Path(path), allow_pickle=False) as f:
-        a = {k: f[k] for k in f.files}
+    path = Path(path)
     try:
-        meta = json.loads(str(a.pop("meta")))
-    except (KeyError, ValueError) as exc:
-        raise InvalidInputError(f"{path} is not a writhe-promp file (no JSON meta)") from exc
-    if meta.get("format") != _FORMAT or meta.get("version") != _VERSION:
+        zf = zipfile.ZipFile(path)
+    except FileNotFoundError as exc:
+        raise InvalidInputError(f"{path}: no such model file") from exc
+    except (zipfile.BadZipFile, OSError, ValueError) as exc:
+        raise InvalidInputError(f"{path} is not a model file (not a zip of arrays: {exc})") from exc
+    with zf:
+        infos = zf.infolist()
+        if len(infos) > _MAX_MEMBERS:
+            raise InvalidInputError(f"{path}: {len(infos)} members, not a model file")
+        names = [i.filename for i in infos]
+        if "meta.npy" not in names:
+            raise InvalidInputError(f"{path} is not a model file (no JSON description)")
+        arrays = {}
+        try:
+            for info in infos:
+                if not info.filename.endswith(".npy"):
+                    raise InvalidInputError(f"{path}: unexpected member {info.filename!r}")
+                _header(zf, info)
+                with zf.open(info) as f:
+                    arrays[info.filename[:-4]] = np.lib.format.read_array(f, allow_pickle=False)
+        except InvalidInputError:
+            raise
+        except (zipfile.BadZipFile, EOFError, OSError, ValueError) as exc:
+            raise InvalidInputError(f"{path}: damaged archive ({exc})") from exc
+    try:
+        meta = json.loads(str(arrays.pop("meta")))
+    except ValueError as exc:
+        raise InvalidInputError(f"{path}: the description is not valid JSON") from exc
+    if not isinstance(meta, dict):
+        raise InvalidInputError(f"{path}: the description is not a JSON object")
+    if meta.get("format") != FORMAT or meta.get("version") != VERSION:
         raise InvalidInputError(
             f"{path}: format {meta.get('format')!r} version {meta.get('version')!r}, expected "
-            f"{_FORMAT!r} version {_VERSION}"
+            f"{FORMAT!r} version {VERSION} (refit and save the model with this version)"
         )
-    model = WritheProMP(**meta["params"])
-    model.promp_ = _promp_from(meta["promp"], a)
-    model.discovery_ = None
-    model.segments_, model.n_chunks_ = a["segments"], int(meta["n_chunks"])
-    model.mean_weights_, model.writhe_ = a["mean_weights"], a["writhe"]
-    ctx = meta["has_context"]
-    model.contexts_ = a["contexts"] if ctx else None
-    blocks = {k: np.asarray(v, dtype=int) for k, v in meta["blocks"].items()}
-    model.joint_ = WritheJoint(
-        Gaussian(a["joint_mean"], a["joint_cov"], blocks, regularization=0.0),
-        a["w_mean"],
-        a["w_scale"],
-        a["s_mean"] if ctx else None,
-        a["s_scale"] if ctx else None,
-    )
-    return model
+    return meta, arrays

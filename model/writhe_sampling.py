@@ -1,10 +1,9 @@
 """Generating trajectories from a fitted writhe ProMP: sampling modes and writhe perturbation.
 
-Sampling modes (DESIGN.md, Eq. (12)): ``baseline`` omega ~ p(omega|s); ``writhe`` w ~ p(w|s)
-then omega ~ p(omega|w,s), the same distribution of omega as baseline; ``writhe-mean``
-w = mu_{w|s}; ``tempered`` w ~ N(mu_{w|s}, beta Sigma_{w|s}), beta in [0, 1]; ``conditioned``
-on a given w. Without a context the model marginalizes over s. Every trajectory keeps the demos'
-dimension (2 or 3).
+The modes are those of :mod:`model.writhe_joint` (:data:`MODES`): the writhe-free ``baseline``,
+``mean`` and ``shrunk`` beside ``writhe``, ``writhe-mean``, ``tempered`` and ``conditioned``
+(docs/design.md, "Sampling modes"). Without a context the model marginalizes over s. Every
+trajectory keeps the demos' dimension (2 or 3).
 """
 
 from __future__ import annotations
@@ -16,10 +15,9 @@ from numpy.typing import ArrayLike
 
 from ._validation import as_finite_array, as_positive_int, check_rng
 from .errors import InvalidInputError
+from .writhe_joint import MODES
 
 __all__ = ["MODES", "WritheSamples", "WritheSampler"]
-
-MODES = ("baseline", "writhe", "writhe-mean", "tempered", "conditioned")
 
 
 @dataclass(frozen=True)
@@ -34,8 +32,9 @@ class WritheSamples:
         In m, m/s, m/s^2; n_dofs is the demos' (2 or 3).
     weights : ndarray, shape (n, n_dofs * n_basis)
         ProMP weights omega.
-    writhe : ndarray, shape (n, n_chunks * n_segments) or None
-        The writhe each trajectory was conditioned on (None in ``baseline``).
+    writhe : ndarray, shape (n, writhe_dim_) or None
+        The writhe each trajectory was conditioned on (None in ``baseline``, ``mean`` and
+        ``shrunk``).
     context : ndarray, shape (n_context,) or (n, n_context), or None
     mode : str
         One of :data:`MODES`, or ``"perturb"``.
@@ -54,13 +53,14 @@ class WritheSamples:
 class WritheSampler:
     """Generation methods of :class:`~model.writhe_promp.WritheProMP` (a mixin).
 
-    Needs the fitted ``promp_``, ``joint_``, ``segments_``, ``writhe_`` and the methods
-    ``_check_fitted``, ``conditional`` and ``writhe_distribution`` of the estimator.
+    Needs the fitted ``promp_``, ``joint_``, ``segments_``, ``writhe_``, ``writhe_basis_`` and
+    the methods ``_check_fitted``, ``conditional`` and ``writhe_distribution`` of the estimator.
     """
 
     def _result(self, omega, writhe, context, mode, times, duration) -> WritheSamples:
-        if context is not None and np.ndim(context) < 2:
-            context = as_finite_array(context, "context", ndim=(0, 1)).reshape(-1)
+        if context is not None:
+            context = as_finite_array(context, "context", ndim=(0, 1, 2))
+            context = context.reshape(-1) if context.ndim < 2 else context
         pos, vel, acc = self.promp_.trajectory(omega, times, duration)
         p = self.promp_
         if times is None:
@@ -75,28 +75,34 @@ class WritheSampler:
         n: int,
         context: ArrayLike | None = None,
         *,
+        rng: np.random.Generator,
         mode: str = "baseline",
         beta: float = 1.0,
         writhe: ArrayLike | None = None,
-        rng: np.random.Generator | None = None,
         times: ArrayLike | None = None,
         duration: float | None = None,
     ) -> WritheSamples:
-        """Draw ``n`` trajectories in one of the :data:`MODES` (module docstring, Eq. (12)).
+        """Draw ``n`` trajectories in one of the :data:`MODES` (Eq. (12)).
 
         Parameters
         ----------
         n : int
         context : array_like, shape (n_context,) or (n, n_context), optional
-            One context for all samples, or one per sample (e.g. 1000 random situations,
-            as in Sect. 4); per-sample contexts are not combined with ``conditioned``.
-        mode : str
-            ``baseline``, ``writhe``, ``writhe-mean``, ``tempered`` or ``conditioned``.
-        beta : float in [0, 1]
-            Writhe covariance scale of ``tempered``.
-        writhe : array_like, shape (d_w,) or (n, d_w)
-            The writhe to condition on; only (and required) with ``conditioned``.
+            One context for all samples, or one per sample (e.g. 1000 random situations, as
+            in Sect. 4).
         rng : numpy.random.Generator
+            Every draw comes from it (required; ``mean`` and ``writhe-mean`` with a given
+            context draw no writhe, ``mean`` nothing at all).
+        mode : str
+            ``baseline``, ``mean``, ``shrunk``, ``writhe``, ``writhe-mean``, ``tempered`` or
+            ``conditioned`` (:mod:`model.writhe_joint`).
+        beta : float in [0, 1]
+            Covariance scale of ``shrunk`` (of Sigma_{omega|s}) and ``tempered`` (of
+            Sigma_{w|s}).
+        writhe : array_like, shape (writhe_dim_,) or (n, writhe_dim_)
+            The writhe to condition on, in the units of ``writhe_``; only (and required) with
+            ``conditioned``. With per-sample contexts this maps any [w; s] pairs to weights
+            omega ~ p(omega | w, s), e.g. for a search distribution over writhe and context.
         times, duration
             Output grid (s) and duration (s); default the demos' grid.
 
@@ -114,28 +120,19 @@ class WritheSampler:
             raise InvalidInputError(f"beta must be in [0, 1], got {beta}")
         if (writhe is not None) != (mode == "conditioned"):
             raise InvalidInputError("pass writhe=... exactly when mode='conditioned'")
-        scale = {"writhe": 1.0, "writhe-mean": 0.0, "tempered": beta}.get(mode)
-        if context is not None and np.ndim(context) == 2:
-            if len(context) != n or mode == "conditioned":
-                raise InvalidInputError(
-                    f"per-sample contexts need n={n} rows and a mode other than 'conditioned', "
-                    f"got {len(context)} rows with mode {mode!r}"
-                )
-            omega, w = self.joint_.sample_per_context(context, scale, rng)
-            return self._result(omega, w, np.asarray(context, float), mode, times, duration)
-        if mode == "baseline":
-            omega = self.conditional(context).sample(n, rng)
-            return self._result(omega, None, context, mode, times, duration)
+        if context is not None and np.ndim(context) == 2 and len(context) != n:
+            raise InvalidInputError(
+                f"per-sample contexts need n={n} rows, got {len(context)}"
+            )
+        w = None
         if mode == "conditioned":
-            w = np.atleast_2d(as_finite_array(writhe, "writhe", ndim=(1, 2)))
+            w = np.atleast_2d(as_finite_array(writhe, "writhe", ndim=(1, 2),
+                                              last=self.writhe_.shape[1]))
             if len(w) not in (1, n):
                 raise InvalidInputError(f"writhe has {len(w)} rows; give 1 or n={n}")
             w = np.broadcast_to(w, (n, w.shape[1])).copy()
-        else:
-            p_w = self.writhe_distribution(context)
-            w = p_w.mean + np.sqrt(scale) * (p_w.sample(n, rng) - p_w.mean)
-        omega = self.joint_.sample_weights_given_writhe(w, context, rng)
-        return self._result(omega, w, context, mode, times, duration)
+        omega, w_out = self.joint_.sample(n, context, mode, beta, w, rng)
+        return self._result(omega, w_out, context, mode, times, duration)
 
     def perturb(
         self,
@@ -147,19 +144,21 @@ class WritheSampler:
         times: ArrayLike | None = None,
         duration: float | None = None,
     ) -> WritheSamples:
-        """Step change of one writhe component (Figs. 12-13), trajectories from E[omega | ...].
+        """Step change of the writhe (Figs. 12-13), trajectories from E[omega | ...].
 
-        The component is set to its conditional mean mu_{w|s} plus ``delta``. With
-        ``hold_others`` (the paper's reading) every other component is held at mu_{w|s} and
-        omega = E[omega | w, s]: asking for a writhe vector off the demos' correlations, which is
-        well posed only with few writhe dimensions per demo. Without it (default) only the
-        component and the context are given and the other components follow their correlation
-        with it (E[w | w_k, s] is returned in ``writhe``).
+        ``component`` k (an int) is the k-th direction of ``writhe_`` (the model's writhe); a
+        pair ``(chunk, segment)`` is one chunk-writhe component of Algorithm 3 (the GLI of one
+        chunk against one segment), moved through its projection on the model's writhe (the
+        part of it the model carries). The component is set to its conditional mean under
+        p(w | s) plus ``delta``. Without ``hold_others`` (default) only that component and the
+        context are given, and the rest of the writhe follows its correlation with it
+        (E[w | ...] is returned in ``writhe``). With ``hold_others`` (the paper's reading; int
+        components only) every other direction of ``writhe_`` is held at its mean and
+        omega = E[omega | w, s].
 
         Parameters
         ----------
         component : int or (chunk, segment)
-            Index into the writhe vector (``chunk * n_segments + segment``).
         delta : float or array_like, shape (n,)
             Change of the component (writhe units); one trajectory per value.
         context : array_like, shape (n_context,), optional
@@ -173,20 +172,43 @@ class WritheSampler:
             Mode ``"perturb"``; deterministic weights.
         """
         self._check_fitted()
-        n_seg = len(self.segments_)
-        if isinstance(component, tuple):
-            if len(component) != 2 or not 0 <= component[1] < n_seg:
-                raise InvalidInputError(f"component must be (chunk, segment < {n_seg})")
-            component = component[0] * n_seg + component[1]
-        k = as_positive_int(component, "component", minimum=0)
-        if k >= self.writhe_.shape[1]:
-            raise InvalidInputError(f"component {k} >= writhe size {self.writhe_.shape[1]}")
         d = as_finite_array(delta, "delta", ndim=(0, 1)).reshape(-1)
         mu = self.writhe_distribution(context).mean
+        direction = self._perturb_direction(component, hold_others)
         if hold_others:
+            k = int(np.argmax(direction))
             w = np.tile(mu, (len(d), 1))
             w[:, k] += d
             omega = np.stack([self.conditional(context, wi).mean for wi in w])
         else:
-            omega, w = self.joint_.condition_on_component(k, mu[k] + d, context)
+            omega, w = self.joint_.condition_on_direction(direction, direction @ mu + d, context)
         return self._result(omega, w, context, "perturb", times, duration)
+
+    def _perturb_direction(self, component, hold_others: bool) -> np.ndarray:
+        """The direction u in writhe space whose projection u . w a component is."""
+        n_seg, d_w = len(self.segments_), self.writhe_.shape[1]
+        if isinstance(component, tuple):
+            n_chunks = self.n_chunks_
+            if (len(component) != 2 or not all(isinstance(c, int | np.integer) for c in component)
+                    or not (0 <= component[0] < n_chunks and 0 <= component[1] < n_seg)):
+                raise InvalidInputError(
+                    f"component must be (chunk < {n_chunks}, segment < {n_seg}), got {component}"
+                )
+            if hold_others:
+                raise InvalidInputError(
+                    "hold_others needs an int component (a direction of writhe_); a "
+                    "(chunk, segment) component cannot be moved alone when the model's writhe "
+                    "is a few directions of the chunk writhe"
+                )
+            u = self.writhe_basis_.components[:, component[0] * n_seg + component[1]]
+            norm = float(np.linalg.norm(u))
+            if norm < 1e-9:
+                raise InvalidInputError(
+                    f"chunk-writhe component {component} is not carried by the model's "
+                    f"{d_w}-dimensional writhe; raise writhe_dim"
+                )
+            return u  # c_j ~ c_bar_j + u . w: moving u . w by delta moves c_j by delta
+        k = as_positive_int(component, "component", minimum=0)
+        if k >= d_w:
+            raise InvalidInputError(f"component {k} >= writhe size {d_w}")
+        return np.eye(d_w)[k]

@@ -56,7 +56,7 @@ class FeedingScenario:
     duration: float = 5.8
     # n_basis resolves the shortest strokes: RBFs spaced by their width fit clean demos to < 5 mm.
     model_defaults: dict = field(
-        default_factory=lambda: {"n_basis": 30, "n_sub": 12}, hash=False, compare=False
+        default_factory=lambda: {"n_basis": 30, "n_chunks": 12}, hash=False, compare=False
     )
     rate: float = 35.0
     noise_std: float = 5e-4

@@ -66,7 +66,7 @@ class HandwritingScenario:
     duration: float = 5.0
     # n_basis resolves the shortest strokes: RBFs spaced by their width fit clean demos to < 5 mm.
     model_defaults: dict = field(
-        default_factory=lambda: {"n_basis": 25, "n_sub": 12}, hash=False, compare=False
+        default_factory=lambda: {"n_basis": 25, "n_chunks": 12}, hash=False, compare=False
     )
     shape: str = "GShape"
     side: float = 0.25

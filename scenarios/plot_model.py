@@ -129,6 +129,7 @@ def _radius_plot(model: WritheProMP, path: Path) -> None:
         ax.plot(c.index, disc.radius[c.index], "o", color="tab:blue", ms=size)
     for cut in disc.cut_indices:
         ax.axvline(cut, color="tab:green", lw=1.5)
+    ax.set_yscale("log")  # the filtration of R runs on a log scale
     ax.set(xlabel="sample", ylabel="radius of curvature (m)", title="Filtration and cuts")
     ax.legend(loc="upper right")
     fig.tight_layout()
@@ -155,7 +156,7 @@ def _segments_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> N
 
 def _perturbation_plot(model: WritheProMP, context, path: Path) -> None:
     n_seg = len(model.segments_)
-    sd = model.writhe_.std(axis=0).reshape(-1, n_seg)
+    sd = model.chunk_writhe_.std(axis=0).reshape(-1, n_seg)
     fig = plt.figure(figsize=(6 * n_seg, 5))
     for j in range(n_seg):
         chunk = int(np.argmax(sd[:, j]))
@@ -247,7 +248,7 @@ def main(argv: list[str] | None = None) -> dict:
     rng = np.random.default_rng(args.seed)
     if args.scenario is None:
         demos, contexts = two_curl_demos(args.n_demos or 40, rng=rng)
-        model = WritheProMP().fit(demos, contexts, rng=rng)
+        model = WritheProMP(random_state=rng).fit(demos, contexts)
     else:
         from scenarios.registry import get_scenario
         from scenarios.run import fit_scenario_model

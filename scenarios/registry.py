@@ -31,7 +31,7 @@ class Scenario(Protocol):
     ----------
     name, description : str
     model_defaults : dict
-        Model settings that suit the task, e.g. ``{"n_basis": 20, "n_sub": 8}``.
+        Model settings that suit the task, e.g. ``{"n_basis": 20, "n_chunks": 8}``.
     duration : float
         s, typical duration of a demonstration.
     """

@@ -107,7 +107,7 @@ class _Policy:
             return self.gaussian.sample(n, rng)
         p_w = self.joint.writhe_distribution()
         w = p_w.mean + np.sqrt(self.scale) * (p_w.sample(n, rng) - p_w.mean)
-        return self.joint.sample_weights_given_writhe(w, None, rng)
+        return self.joint.sample_weights_given_writhe(w, None, rng=rng)
 
     def update(self, omega: np.ndarray, positions: np.ndarray, rewards: np.ndarray,
                epsilon: float) -> None:

@@ -29,9 +29,6 @@ from scenarios.registry import Scenario, get_scenario, scenario_names
 #: Sampling modes that draw a plan without a user-given writhe.
 PLAN_MODES = tuple(m for m in MODES if m != "conditioned")
 
-#: Scenario model defaults -> WritheProMP parameters.
-_MODEL_KEYS = {"n_basis": "n_basis", "n_sub": "n_chunks"}
-
 
 @dataclass(frozen=True)
 class ScenarioRun:
@@ -56,10 +53,10 @@ def fit_scenario_model(
     :class:`~scenarios.demos.Demos` it was fitted to.
     """
     demos = scenario.demos(n_demos, rng)
-    params = {_MODEL_KEYS[k]: v for k, v in scenario.model_defaults.items() if k in _MODEL_KEYS}
-    model = WritheProMP(**params).fit(
+    seed = int(rng.integers(2**31 - 1))  # an int: the settings are written to JSON
+    model = WritheProMP(**scenario.model_defaults, random_state=seed).fit(
         list(demos.positions), demos.contexts if with_context else None,
-        times=list(demos.times), rng=rng,
+        times=list(demos.times),
     )
     return model, demos
 

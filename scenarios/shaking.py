@@ -57,7 +57,7 @@ class ShakingScenario:
     duration: float = 5.6
     # n_basis resolves the shortest strokes: RBFs spaced by their width fit clean demos to < 5 mm.
     model_defaults: dict = field(
-        default_factory=lambda: {"n_basis": 40, "n_sub": 16}, hash=False, compare=False
+        default_factory=lambda: {"n_basis": 40, "n_chunks": 16}, hash=False, compare=False
     )
     n_cycles: int = 3
     centre_as_context: bool = False

@@ -54,7 +54,7 @@ class TableTouchScenario:
     duration: float = 4.8
     # n_basis resolves the shortest strokes: RBFs spaced by their width fit clean demos to < 5 mm.
     model_defaults: dict = field(
-        default_factory=lambda: {"n_basis": 25, "n_sub": 8}, hash=False, compare=False
+        default_factory=lambda: {"n_basis": 25, "n_chunks": 8}, hash=False, compare=False
     )
     rate: float = 40.0
     noise_std: float = 5e-4

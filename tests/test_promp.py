@@ -138,7 +138,7 @@ def test_sample_moments_match_analytic_moments():
     t, Y = smooth_demos(n_demos=15, seed=7)
     promp = ProMP(n_basis=10).fit(Y, t)
     tq = np.linspace(0, 1, 9)
-    S = promp.sample(4000, np.random.default_rng(3), tq)
+    S = promp.sample(4000, rng=np.random.default_rng(3), times=tq)
     assert S.shape == (4000, 9, 3)
     cov = promp.trajectory_covariance(tq, noise=False)
     sd = np.sqrt(np.einsum("tdd->td", cov))
@@ -148,9 +148,9 @@ def test_sample_moments_match_analytic_moments():
     emp = np.einsum("std,ste->tde", S - mean, S - mean) / 4000
     bound = 5 * np.sqrt(2.0 / 4000) * np.einsum("td,te->tde", sd, sd)
     assert np.all(np.abs(emp - cov) < bound)
-    again = promp.sample(4000, np.random.default_rng(3), tq)
+    again = promp.sample(4000, rng=np.random.default_rng(3), times=tq)
     np.testing.assert_array_equal(S, again)
-    assert promp.sample_weights(5, np.random.default_rng(0)).shape == (5, 30)
+    assert promp.sample_weights(5, rng=np.random.default_rng(0)).shape == (5, 30)
 
 
 def test_via_points_are_passed_through():
@@ -163,7 +163,7 @@ def test_via_points_are_passed_through():
     np.testing.assert_allclose(cond.mean_trajectory(tq)[0], [v[1] for v in vps], atol=1e-5)
     var = np.einsum("tdd->td", cond.trajectory_covariance(tq, noise=False))
     assert np.all(var < 1e-8)
-    samples = cond.sample(50, np.random.default_rng(4), tq)
+    samples = cond.sample(50, rng=np.random.default_rng(4), times=tq)
     np.testing.assert_allclose(samples, np.broadcast_to([v[1] for v in vps], samples.shape),
                                atol=1e-3)
     # A loose via-point (large covariance) barely moves the mean.
@@ -183,7 +183,7 @@ def test_not_fitted_raises():
     with pytest.raises(NotFittedError, match="fit"):
         ProMP().mean_trajectory()
     with pytest.raises(NotFittedError):
-        ProMP().sample(3, np.random.default_rng(0))
+        ProMP().sample(3, rng=np.random.default_rng(0))
 
 
 @pytest.mark.parametrize(

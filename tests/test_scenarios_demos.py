@@ -191,7 +191,7 @@ def test_registry_names_and_interface():
         assert isinstance(scenario, Scenario) and scenario.name == name
         assert scenario.description and 3.0 <= scenario.duration <= 8.0
         defaults = scenario.model_defaults
-        assert defaults["n_sub"] >= 4 and defaults["n_basis"] >= 10
+        assert defaults["n_chunks"] >= 4 and defaults["n_basis"] >= 10
     assert get_scenario("handwriting", shape="Sshape").shape == "Sshape"
     assert get_scenario("shaking", centre_as_context=True).context_bounds() is not None
     with pytest.raises(ScenarioInputError, match="feeding"):
