@@ -390,7 +390,7 @@ def find_segments(
     tolerance: float = 0.08,
     rest_speed: float = 0.05,
     n_init: int = 10,
-    spread: ArrayLike | None = None,
+    demos: ArrayLike | None = None,
 ) -> SegmentDiscovery:
     """Writhe segments of a mean trajectory (Sect. 3.2, Algorithm 2, Eqs. (17)-(21)).
 
@@ -415,10 +415,9 @@ def find_segments(
         Speeds below this fraction of the peak speed, before and after the motion, are rest.
     n_init : int, default 10
         k-means restarts per part.
-    spread : array_like, shape (n_steps,), optional
-        RMS distance (m) of the (decontextualized) demonstrations from the mean at each
-        sample. A centre of curvature closer to the mean than twice the spread is one the
-        demonstrations pass on both sides of (a tight turn, e.g. at a touch): it is not used.
+    demos : array_like, shape (n_demos, n_steps, 3), optional
+        The (decontextualized) demonstrations whose writhe the segments will measure; each
+        segment is kept clear of them (default: clear of ``positions``), see ``_segment``.
 
     Returns
     -------
@@ -453,12 +452,11 @@ def find_segments(
     # Near a stop (at the ends, or a touch in the middle) the curvature is undefined and its
     # "centres" lie on the path: a segment placed there is grazed by the demos.
     curling = (radius <= scale) & (fields["speed"] >= rest_speed * fields["speed"].max())
-    if spread is not None:
-        sigma = as_finite_array(spread, "spread", ndim=1)
-        if len(sigma) != n:
-            raise InvalidInputError(f"spread has {len(sigma)} samples, positions {n}")
-        curling &= radius > 2.0 * sigma
     curling[:a0] = curling[a1:] = False
+    paths = p[a0:a1] if demos is None else as_finite_array(demos, "demos", ndim=3, last=(2, 3))
+    if paths.shape[-1] == 2:
+        paths = np.concatenate([paths, np.zeros(paths.shape[:-1] + (1,))], axis=-1)
+    paths = paths.reshape(-1, 3)
     centers = p + np.minimum(radius, scale)[:, None] * normals
 
     filt = filtration_candidates(radius[a0:a1], n_levels, margin, log_scale=True)
@@ -486,8 +484,7 @@ def find_segments(
     part = partition_fewest(table, (tolerance * scale) ** 2 * (a1 - a0))
     chosen = (0, *part.cuts, len(bounds) - 1)
     planes = tuple(plane(i, j) for i, j in zip(chosen[:-1], chosen[1:], strict=True))
-    sigma = np.zeros(n) if spread is None else sigma
-    segments = np.stack([_segment(pl, p, centers, radius, scale, slice(a0, a1), sigma, seed, n_init)
+    segments = np.stack([_segment(pl, p, centers, radius, scale, paths, seed, n_init)
                          for pl in planes])
     return SegmentDiscovery(
         positions=p,
@@ -510,45 +507,45 @@ def find_segments(
     )
 
 
-def _segment_clearance(seg: np.ndarray, points: np.ndarray, needed: np.ndarray) -> float:
-    """min_t (distance of point t to the segment - needed_t): < 0 when the path grazes it."""
+def _segment_clearance(seg: np.ndarray, points: np.ndarray) -> float:
+    """Smallest distance (m) of ``points`` (k, 3) to the segment ``seg`` (2, 3)."""
     a, ab = seg[0], seg[1] - seg[0]
     t = np.clip((points - a) @ ab / max(float(ab @ ab), np.finfo(float).tiny), 0.0, 1.0)
-    return float(np.min(np.linalg.norm(points - (a + t[:, None] * ab), axis=1) - needed))
+    return float(np.min(np.linalg.norm(points - (a + t[:, None] * ab), axis=1)))
 
 
-def _segment(pl: PartPlane, p, centers, radius, scale: float, window: slice, sigma, seed: int,
+def _segment(pl: PartPlane, p, centers, radius, scale: float, paths: np.ndarray, seed: int,
              n_init: int) -> np.ndarray:
-    """Eq. (21) for one part, placed clear of the path.
+    """Eq. (21) for one part, placed clear of the paths its writhe is taken of.
 
     A part without curling points (straight) is centred on itself. Otherwise the segment goes
-    through the mean dominant centre; if the mean path passes closer to it than
-    max(R / 4, 2 sigma_t) -- the centres came from bends on both sides of the path, as at the
-    apex of a there-and-back motion, and the demonstrations would cross the segment -- the
-    dominant centres are split in two again and the cluster whose segment clears the path best
-    is kept, until the path clears it or no split helps.
+    through the mean dominant centre. If a path passes closer to it than a quarter of its
+    length R -- the centres came from bends on both sides of the path, as at the apex of a
+    there-and-back motion, and demonstrations crossing the segment would make their writhe
+    jump by 1/2 -- the dominant centres are split in two again and the cluster whose segment
+    keeps the larger share of R clear is kept, as long as that improves.
     """
     sl = slice(pl.start, pl.stop + 1)
     if not pl.dominant.any():
         q = p[sl].mean(axis=0)
         return np.stack([q - 0.5 * scale * pl.normal, q + 0.5 * scale * pl.normal])
-    path, sig = p[window], sigma[window]
+
+    def placed(mask):
+        seg = writhe_segment(centers[sl], mask, radius[sl], pl.normal)
+        return _segment_clearance(seg, paths) / float(radius[sl][mask].mean()), seg
+
     mask = pl.dominant.copy()
-    idx = np.flatnonzero(mask)
-    seg = writhe_segment(centers[sl], mask, radius[sl], pl.normal)
-    clear = _segment_clearance(seg, path, np.maximum(0.25 * radius[sl][idx].mean(), 2 * sig))
-    while clear < 0 and len(idx) >= 2:
+    clear, seg = placed(mask)
+    while clear < 0.25 and mask.sum() >= 2:
+        idx = np.flatnonzero(mask)
         labels = TwoMeans(n_init=n_init, random_state=seed).fit_predict(centers[sl][idx])
-        best = None
+        options = []
         for k in (0, 1):
             sub = np.zeros_like(mask)
             sub[idx[labels == k]] = True
-            cand = writhe_segment(centers[sl], sub, radius[sl], pl.normal)
-            c = _segment_clearance(cand, path, np.maximum(0.25 * radius[sl][sub].mean(), 2 * sig))
-            if best is None or c > best[0]:
-                best = (c, cand, sub)
+            options.append((*placed(sub), sub))
+        best = max(options, key=lambda o: o[0])
         if best[0] <= clear:
             break
         clear, seg, mask = best
-        idx = np.flatnonzero(mask)
     return seg

@@ -182,10 +182,9 @@ class WritheProMP(WritheSampler, BaseEstimator):
         nu = promp.weights_ if s is None else promp.weights_ - (s - s_mean) @ gain.T
         mean_w = nu.mean(axis=0)
         pos = promp.trajectory(mean_w)[0]
-        spread = np.sqrt(np.mean(np.sum((promp.trajectory(nu)[0] - pos) ** 2, axis=-1), axis=0))
         disc = find_segments(pos, promp.curvature(weights=mean_w), random_state=seed,
                              n_levels=self.n_levels, margin=self.margin, tolerance=self.tolerance,
-                             spread=spread)
+                             demos=promp.trajectory(nu)[0])
         if disc.total_turning < _STRAIGHT_TURNING:
             raise InvalidInputError(
                 f"the mean trajectory is straight (total turning {disc.total_turning:.2g} rad): "
