@@ -8,14 +8,9 @@ from sklearn.decomposition import PCA
 
 from model.curvature import curvature_from_derivatives, curvature_from_samples
 from model.errors import InvalidInputError
+from model.part_planes import dominant_cluster, fit_part_plane
 from model.promp import ProMP
-from model.segments import (
-    binormal_turning,
-    dominant_cluster,
-    find_segments,
-    fit_part_plane,
-    writhe_segment,
-)
+from model.segments import binormal_turning, find_segments, writhe_segment
 from model.two_means import TwoMeans
 from tests.curling_curves import curling_demos
 
