@@ -32,7 +32,7 @@ def main() -> dict:
     model, _ = fit_scenario_model(get_scenario("feeding"), np.random.default_rng(0))
     rng = np.random.default_rng(1)
     t_table = median_time(lambda: msa_table("feeding", samples=n, seed=0), repeats)
-    t_bare = median_time(lambda: [model.promp_.sample(n, rng) for _ in range(n_modes)], repeats)
+    t_bare = median_time(lambda: [model.promp_.sample(n, rng=rng) for _ in range(n_modes)], repeats)
 
     pos = model.promp_.mean_trajectory()[0]
     task = Task(model, pos[len(pos) // 2] + 0.03, 0.3)
@@ -40,7 +40,8 @@ def main() -> dict:
     for mode in ("baseline", "writhe-mean"):
         reps[mode] = median_time(lambda m=mode: learn(task, m, 0.5, 10, 20, 0.5,
                                                    np.random.default_rng(2)), repeats)
-    t_reps_bare = median_time(lambda: [model.promp_.sample(20, rng) for _ in range(11)], repeats)
+    t_reps_bare = median_time(lambda: [model.promp_.sample(20, rng=rng) for _ in range(11)],
+                              repeats)
     result = {
         "msa_table": {"samples_per_mode": n, "modes": n_modes, "seconds": t_table,
                       "bare_sampling_seconds": t_bare, "ratio_to_bare": t_table / t_bare,

@@ -84,7 +84,7 @@ def bench_promp():
     t_ours, t_mp = compare(ours_fit, mp_fit, 20, 2)
     rng = np.random.default_rng(0)
     s_ours, s_mp = compare(
-        lambda: ours.sample(1000, rng, t),
+        lambda: ours.sample(1000, rng=rng, times=t),
         lambda: mp.sample_trajectories(t.copy(), 1000, np.random.RandomState(0)),
         5,
         1,
