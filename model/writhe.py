@@ -2,7 +2,7 @@
 
 The GLI of segments AB and CD is the signed solid angle Omega subtended by the parallelogram
 {q - p : p in AB, q in CD} seen from the origin, divided by 4 pi (Klenin & Langowski 2000;
-the paper's Eq. (10) is garbled, see DESIGN.md). Omega is computed here as the sum of the two
+the paper's Eq. (10) is garbled, see docs/design.md). Omega is computed here as the sum of the two
 spherical triangles (v1, v2, v3) and (v1, v3, v4) of the vectors v1 = C - A, v2 = D - A,
 v3 = D - B, v4 = C - B, each by the Van Oosterom & Strackee (1983) formula
 tan(Omega_k / 2) = -T / D_k, D = |a||b||c| + (a.b)|c| + (a.c)|b| + (b.c)|a| for the

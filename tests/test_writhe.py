@@ -27,7 +27,7 @@ def gli_double_integral(a, b, c, d):
 
 
 def gli_klenin_langowski(a, b, c, d):
-    """The four-arcsine closed form of Klenin & Langowski (2000), as written in DESIGN.md."""
+    """The four-arcsine closed form of Klenin & Langowski (2000), as written in docs/design.md."""
     r13, r14, r23, r24, r12, r34 = c - a, d - a, c - b, d - b, b - a, d - c
     n = [np.cross(r13, r14), np.cross(r14, r24), np.cross(r24, r23), np.cross(r23, r13)]
     n = [v / np.linalg.norm(v) for v in n]
