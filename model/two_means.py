@@ -43,7 +43,7 @@ class TwoMeans:
         Sum of squared distances of the samples to their closest centre.
     """
 
-    def __init__(self, n_init: int = 10, max_iter: int = 300, tol: float = 1e-4,
+    def __init__(self, n_init: int = 10, *, max_iter: int = 300, tol: float = 1e-4,
                  random_state: int | np.random.Generator | None = None):
         self.n_init = n_init
         self.max_iter = max_iter

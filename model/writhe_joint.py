@@ -210,7 +210,7 @@ class WritheJoint:
         return 1.0 - float(np.sum((psi @ after) * psi)) / total if total > 0 else 0.0
 
     # ------------------------------------------------------------- sampling
-    def sample(self, n: int, contexts, mode: str, beta: float, writhe,
+    def sample(self, n: int, contexts, mode: str, beta: float = 1.0, writhe=None, *,
                rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray | None]:
         """n draws in one of :data:`MODES` (module docstring), one context per row.
 
@@ -259,7 +259,7 @@ class WritheJoint:
     def sample_weights_given_writhe(self, writhe, context, *, rng: np.random.Generator):
         """omega ~ p(omega | w_i, s) for each row w_i of ``writhe`` (n, d_w), Eq. (12)."""
         w = np.atleast_2d(as_finite_array(writhe, "writhe", ndim=(1, 2), last=self.d_w))
-        return self.sample(len(w), context, "conditioned", 1.0, w, rng)[0]
+        return self.sample(len(w), context, "conditioned", 1.0, w, rng=rng)[0]
 
     def condition_on_direction(self, direction: ArrayLike, values: ArrayLike, context=None
                                ) -> tuple[np.ndarray, np.ndarray]:

@@ -131,7 +131,7 @@ class WritheSampler:
             if len(w) not in (1, n):
                 raise InvalidInputError(f"writhe has {len(w)} rows; give 1 or n={n}")
             w = np.broadcast_to(w, (n, w.shape[1])).copy()
-        omega, w_out = self.joint_.sample(n, context, mode, beta, w, rng)
+        omega, w_out = self.joint_.sample(n, context, mode, beta, w, rng=rng)
         return self._result(omega, w_out, context, mode, times, duration)
 
     def perturb(
