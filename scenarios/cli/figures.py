@@ -44,7 +44,7 @@ def figures(scenario: str | None, out: Path, n_demos: int | None = None, seed: i
     rng = np.random.default_rng(seed)
     if scenario is None:
         demos, contexts = two_curl_demos(n_demos or 40, rng=rng)
-        model = WritheProMP().fit(demos, contexts, rng=rng)
+        model = WritheProMP(random_state=seed).fit(demos, contexts)
     else:
         model, demos = fit_scenario_model(get_scenario(scenario), rng, n_demos)
     return plot_model(model, demos, out, seed=seed)

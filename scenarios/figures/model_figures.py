@@ -81,6 +81,7 @@ def _radius_plot(model: WritheProMP, path: Path) -> None:
         ax.plot(c.index, disc.radius[c.index], "o", color="tab:blue", ms=size)
     for cut in disc.cut_indices:
         ax.axvline(cut, color="tab:green", lw=1.5)
+    ax.set_yscale("log")  # the filtration of R runs on a log scale
     ax.set(xlabel="sample", ylabel="radius of curvature (m)", title="Filtration and cuts")
     ax.legend(loc="upper right")
     fig.tight_layout()
@@ -105,7 +106,7 @@ def _segments_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> N
 
 def _perturbation_plot(model: WritheProMP, context, path: Path) -> None:
     n_seg = len(model.segments_)
-    sd = model.writhe_.std(axis=0).reshape(-1, n_seg)
+    sd = model.chunk_writhe_.std(axis=0).reshape(-1, n_seg)
     fig = Figure(figsize=(6 * n_seg, 5))
     cmap = matplotlib.colormaps["coolwarm"]
     for j in range(n_seg):

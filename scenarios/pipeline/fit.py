@@ -8,9 +8,6 @@ from model import WritheProMP
 from scenarios.demos.container import Demos
 from scenarios.tasks.registry import Scenario
 
-#: Scenario model defaults -> WritheProMP parameters.
-_MODEL_KEYS = {"n_basis": "n_basis", "n_sub": "n_chunks"}
-
 
 def fit_scenario_model(
     scenario: Scenario, rng: np.random.Generator, n_demos: int | None = None,
@@ -23,9 +20,9 @@ def fit_scenario_model(
     :class:`~scenarios.demos.Demos` it was fitted to.
     """
     demos = scenario.demos(n_demos, rng)
-    params = {_MODEL_KEYS[k]: v for k, v in scenario.model_defaults.items() if k in _MODEL_KEYS}
-    model = WritheProMP(**params).fit(
+    seed = int(rng.integers(2**31 - 1))  # an int: the settings are written to JSON
+    model = WritheProMP(**scenario.model_defaults, random_state=seed).fit(
         list(demos.positions), demos.contexts if with_context else None,
-        times=list(demos.times), rng=rng,
+        times=list(demos.times),
     )
     return model, demos
