@@ -11,11 +11,11 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 
-from scenarios.cli import batch, figures, msa_table, quickstart, render, reps, tune
+from scenarios.cli import batch, demos, figures, msa_table, quickstart, render, reps, tune
 from scenarios.cli.contract import BAD_INPUT_ERRORS, EPILOG, EXIT_OK, Parser, report_bad_input
 
 #: The command modules, in the order ``--help`` lists them.
-COMMANDS = (msa_table, reps, quickstart, tune, batch, render, figures)
+COMMANDS = (msa_table, reps, quickstart, tune, batch, render, figures, demos)
 
 
 def build_parser() -> Parser:
@@ -23,9 +23,10 @@ def build_parser() -> Parser:
     parser = Parser(
         prog="python -m scenarios",
         description="Experiments and tools on the scenarios: tables and learning curves of the "
-                    "paper's experiments, controller tuning, batches of executions, renders "
-                    "and figures. Learning a scenario and executing one plan is "
-                    "'python -m executor run SCENARIO'.",
+                    "paper's experiments, controller tuning, batches of executions, renders, "
+                    "figures and demonstration files. Learning a scenario (or a folder of "
+                    "demonstrations) and executing one plan is "
+                    "'python -m executor run SCENARIO|DIR'.",
         epilog=EPILOG,
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")

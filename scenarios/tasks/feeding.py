@@ -1,9 +1,9 @@
 """Feeding (paper Fig. 1): scoop food from a plate and bring the spoon to a person's mouth.
 
 Context (6): the plate position ``plate_x, plate_y, plate_z`` (the food surface) and the mouth
-position ``mouth_x, mouth_y, mouth_z``, m in the Panda base frame, drawn uniformly in
-:meth:`FeedingScenario.context_bounds`: the plate lies on a table in front of the robot to its
-right (y < 0), the seated person's mouth is to its left (y > 0) and higher.
+position ``mouth_x, mouth_y, mouth_z``, m in the Panda base frame, drawn uniformly in the ranges
+of :data:`CONTEXT`: the plate lies on a table in front of the robot to its right (y < 0), the
+seated person's mouth is to its left (y > 0) and higher.
 
 One demonstration (synthetic, seeded; see :mod:`scenarios.tasks.strokes` for the stroke model):
 
@@ -27,11 +27,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from scenarios.demos.container import Demos, check_n_demos, scene_box
+from scenarios.tasks.contexts import ContextComponent, ContextSpec
 from scenarios.tasks.strokes import StrokePlan, horizontal_direction, plan_strokes, synthesize
 
-CONTEXT_NAMES = ("plate_x", "plate_y", "plate_z", "mouth_x", "mouth_y", "mouth_z")
-_PLATE_LOW, _PLATE_HIGH = np.array([0.45, -0.25, 0.13]), np.array([0.57, -0.08, 0.20])
-_MOUTH_LOW, _MOUTH_HIGH = np.array([0.40, 0.15, 0.42]), np.array([0.55, 0.27, 0.56])
+#: The context, in the order of ``--context``: plate on the table to the robot's right, the
+#: seated person's mouth to its left and higher (m, Panda base frame).
+CONTEXT = ContextSpec((
+    ContextComponent("plate_x", "m", 0.45, 0.57, "plate (food surface), distance ahead"),
+    ContextComponent("plate_y", "m", -0.25, -0.08, "plate, to the left (+) / right (-)"),
+    ContextComponent("plate_z", "m", 0.13, 0.20, "plate, height of the food surface"),
+    ContextComponent("mouth_x", "m", 0.40, 0.55, "mouth, distance ahead"),
+    ContextComponent("mouth_y", "m", 0.15, 0.27, "mouth, to the left (+) / right (-)"),
+    ContextComponent("mouth_z", "m", 0.42, 0.56, "mouth, height"),
+))
+CONTEXT_NAMES = CONTEXT.names
 _START_LOW, _START_HIGH = np.array([0.33, -0.10, 0.35]), np.array([0.45, 0.10, 0.50])
 _UP = np.array([0.0, 0.0, 1.0])
 _TOWARD_PERSON = np.array([0.0, 1.0, 0.0])
@@ -74,13 +83,17 @@ class FeedingScenario:
             noise_std=self.noise_std,
         )
 
+    def context_spec(self) -> ContextSpec:
+        """The plate and mouth positions, :data:`CONTEXT`."""
+        return CONTEXT
+
     def context_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """``((6,), (6,))`` m, the box of valid plate and mouth positions."""
-        return np.concatenate([_PLATE_LOW, _MOUTH_LOW]), np.concatenate([_PLATE_HIGH, _MOUTH_HIGH])
+        return CONTEXT.bounds()
 
     def sample_context(self, rng: np.random.Generator) -> np.ndarray:
         """A valid ``(6,)`` context drawn uniformly in :meth:`context_bounds`."""
-        return rng.uniform(*self.context_bounds())
+        return CONTEXT.sample(rng)
 
     def scene(self, context: np.ndarray | None = None) -> list[dict]:
         """Table, plate and a head at the mouth; ``context`` None gives the centre of the bounds."""

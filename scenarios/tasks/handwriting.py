@@ -108,6 +108,10 @@ class HandwritingScenario:
             source=LASA_SOURCE,
         )
 
+    def context_spec(self) -> None:
+        """No context: None."""
+        return None
+
     def context_bounds(self) -> None:
         """No context: None."""
         return None

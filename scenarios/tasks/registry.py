@@ -17,6 +17,7 @@ import numpy as np
 
 from scenarios.demos.container import Demos
 from scenarios.errors import ScenarioInputError
+from scenarios.tasks.contexts import ContextSpec
 from scenarios.tasks.feeding import FEEDING
 from scenarios.tasks.handwriting import HandwritingScenario
 from scenarios.tasks.shaking import SHAKING
@@ -31,7 +32,9 @@ class Scenario(Protocol):
     ----------
     name, description : str
     model_defaults : dict
-        Model settings that suit the task, e.g. ``{"n_basis": 20, "n_sub": 8}``.
+        Model settings that suit the task, e.g. ``{"n_basis": 20, "n_chunks": 8}``
+        (:func:`scenarios.pipeline.fit.model_params` turns them into ``WritheProMP``
+        parameters).
     duration : float
         s, typical duration of a demonstration.
     """
@@ -43,6 +46,10 @@ class Scenario(Protocol):
 
     def demos(self, n_demos: int | None = None, rng: np.random.Generator | None = None) -> Demos:
         """A demonstration set (None: the scenario's default size / default seed)."""
+        ...
+
+    def context_spec(self) -> ContextSpec | None:
+        """The context's components (name, unit, valid range), or None without context."""
         ...
 
     def sample_context(self, rng: np.random.Generator) -> np.ndarray | None:

@@ -9,7 +9,7 @@ below the centre and 4-8 cm closer to the robot.
 
 Context: none by default (the centre varies by +-2 cm between demonstrations, unexplained, like a
 person shaking "about here"); with ``centre_as_context=True`` the centre ``centre_x, centre_y,
-centre_z`` (m) is drawn uniformly in :meth:`ShakingScenario.context_bounds` and is the context.
+centre_z`` (m) is drawn uniformly in the ranges of :data:`CONTEXT` and is the context.
 
 Human variability: centre, start and end points, amplitudes (plus 10 % per cycle), turning and
 tilting rates, quarter-loop angles (+-8 degrees), stroke timing and overlaps, rests of 0.2-0.5 s
@@ -25,11 +25,18 @@ import numpy as np
 
 from scenarios.demos.container import Demos, check_n_demos, scene_box
 from scenarios.errors import ScenarioInputError
+from scenarios.tasks.contexts import ContextComponent, ContextSpec
 from scenarios.tasks.strokes import StrokePlan, plan_strokes, synthesize
 
-CONTEXT_NAMES = ("centre_x", "centre_y", "centre_z")
+#: The context with ``centre_as_context=True``, in the order of ``--context``: the centre the
+#: object is shaken about (m, Panda base frame).
+CONTEXT = ContextSpec((
+    ContextComponent("centre_x", "m", 0.46, 0.52, "shaking centre, distance ahead"),
+    ContextComponent("centre_y", "m", -0.12, 0.12, "shaking centre, to the left (+) / right (-)"),
+    ContextComponent("centre_z", "m", 0.35, 0.50, "shaking centre, height"),
+))
+CONTEXT_NAMES = CONTEXT.names
 _NOMINAL_CENTRE = np.array([0.49, 0.0, 0.42])
-_CENTRE_LOW, _CENTRE_HIGH = np.array([0.46, -0.12, 0.35]), np.array([0.52, 0.12, 0.50])
 _UNEXPLAINED_SPREAD = 0.02
 _UP = np.array([0.0, 0.0, 1.0])
 
@@ -83,13 +90,17 @@ class ShakingScenario:
             noise_std=self.noise_std,
         )
 
+    def context_spec(self) -> ContextSpec | None:
+        """The shaking centre, :data:`CONTEXT`, or None without context."""
+        return CONTEXT if self.centre_as_context else None
+
     def context_bounds(self) -> tuple[np.ndarray, np.ndarray] | None:
         """``((3,), (3,))`` m, the box of valid centres, or None without context."""
-        return (_CENTRE_LOW.copy(), _CENTRE_HIGH.copy()) if self.centre_as_context else None
+        return CONTEXT.bounds() if self.centre_as_context else None
 
     def sample_context(self, rng: np.random.Generator) -> np.ndarray | None:
         """A valid ``(3,)`` centre drawn uniformly in :meth:`context_bounds`, or None."""
-        return rng.uniform(_CENTRE_LOW, _CENTRE_HIGH) if self.centre_as_context else None
+        return CONTEXT.sample(rng) if self.centre_as_context else None
 
     def scene(self, context: np.ndarray | None = None) -> list[dict]:
         """A small marker at the (nominal or given) shaking centre."""

@@ -2,7 +2,7 @@
 
 Context (6): the touch point ``touch_x, touch_y, touch_z`` (on the table top, whose height varies)
 and the end point ``end_x, end_y, end_z``, m in the Panda base frame, drawn uniformly in
-:meth:`TableTouchScenario.context_bounds`.
+the ranges of :data:`CONTEXT`.
 
 One demonstration (synthetic, seeded; see :mod:`scenarios.tasks.strokes` for the stroke model):
 
@@ -25,11 +25,20 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from scenarios.demos.container import Demos, check_n_demos, scene_box
+from scenarios.tasks.contexts import ContextComponent, ContextSpec
 from scenarios.tasks.strokes import StrokePlan, horizontal_direction, plan_strokes, synthesize
 
-CONTEXT_NAMES = ("touch_x", "touch_y", "touch_z", "end_x", "end_y", "end_z")
-_TOUCH_LOW, _TOUCH_HIGH = np.array([0.42, -0.25, 0.12]), np.array([0.60, 0.25, 0.22])
-_END_LOW, _END_HIGH = np.array([0.35, -0.28, 0.45]), np.array([0.55, 0.28, 0.60])
+#: The context, in the order of ``--context``: the touch point on the table top (whose height
+#: varies) and the end point above it (m, Panda base frame).
+CONTEXT = ContextSpec((
+    ContextComponent("touch_x", "m", 0.42, 0.60, "touch point on the table, distance ahead"),
+    ContextComponent("touch_y", "m", -0.25, 0.25, "touch point, to the left (+) / right (-)"),
+    ContextComponent("touch_z", "m", 0.12, 0.22, "touch point, height of the table top"),
+    ContextComponent("end_x", "m", 0.35, 0.55, "end point, distance ahead"),
+    ContextComponent("end_y", "m", -0.28, 0.28, "end point, to the left (+) / right (-)"),
+    ContextComponent("end_z", "m", 0.45, 0.60, "end point, height"),
+))
+CONTEXT_NAMES = CONTEXT.names
 _START_LOW, _START_HIGH = np.array([0.35, -0.28, 0.45]), np.array([0.55, 0.28, 0.62])
 _UP = np.array([0.0, 0.0, 1.0])
 _AHEAD = np.array([1.0, 0.0, 0.0])
@@ -72,13 +81,17 @@ class TableTouchScenario:
             noise_std=self.noise_std,
         )
 
+    def context_spec(self) -> ContextSpec:
+        """The touch and end points, :data:`CONTEXT`."""
+        return CONTEXT
+
     def context_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """``((6,), (6,))`` m, the box of valid touch and end points."""
-        return np.concatenate([_TOUCH_LOW, _END_LOW]), np.concatenate([_TOUCH_HIGH, _END_HIGH])
+        return CONTEXT.bounds()
 
     def sample_context(self, rng: np.random.Generator) -> np.ndarray:
         """A valid ``(6,)`` context drawn uniformly in :meth:`context_bounds`."""
-        return rng.uniform(*self.context_bounds())
+        return CONTEXT.sample(rng)
 
     def scene(self, context: np.ndarray | None = None) -> list[dict]:
         """The table (its top at the touch height) and a small marker at the end point."""

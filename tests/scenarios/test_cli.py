@@ -27,7 +27,8 @@ from scenarios.cli.app import COMMANDS, build_parser, main
 from scenarios.cli.executor_run import add_run_parser
 
 ROOT = Path(__file__).resolve().parents[2]
-COMMAND_NAMES = ("msa-table", "reps", "quickstart", "tune", "batch", "render", "figures")
+COMMAND_NAMES = ("msa-table", "reps", "quickstart", "tune", "batch", "render", "figures",
+                 "demos")
 
 
 @pytest.fixture(scope="module")
@@ -211,4 +212,4 @@ def test_executor_run_refuses_a_bad_context_in_one_line(capsys):
     code = executor_cli.main(["run", "feeding", "--context", "1", "2"],
                              extra_commands=[add_run_parser])
     assert code == 2
-    assert "needs 6" in _one_error_line(capsys.readouterr().err)
+    assert "takes 6 context values" in _one_error_line(capsys.readouterr().err)

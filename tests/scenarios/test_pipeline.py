@@ -37,7 +37,7 @@ def test_same_seed_same_run(tmp_path):
 
 def test_bad_contexts_are_refused_with_the_reason():
     feeding = get_scenario("feeding")
-    with pytest.raises(ScenarioInputError, match="needs 6"):
+    with pytest.raises(ScenarioInputError, match="takes 6 context values"):
         check_context(feeding, [0.5, 0.0])
     low, _ = feeding.context_bounds()
     with pytest.raises(ScenarioInputError, match="outside the demonstrated range"):
