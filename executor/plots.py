@@ -17,6 +17,9 @@ from executor.runlog import PHASES, RunLog, atomic_path
 
 PLOT_FILES = ("path3d.png", "tracking_error.png", "acceleration.png")
 _PHASE_COLOURS = {"settle": "0.92", "finish": "0.92", "stop": "#f6d5d5"}
+_PHASE_LABELS = {"settle": "settle / finish phase (holding still)",
+                 "finish": "settle / finish phase (holding still)",
+                 "stop": "braking to rest after a fault"}
 
 
 def write_plots(out: Path, log: RunLog, summary: dict, limits: PandaLimits) -> list[Path]:
@@ -46,7 +49,8 @@ def write_plots(out: Path, log: RunLog, summary: dict, limits: PandaLimits) -> l
     for name, fig in zip(PLOT_FILES, figures, strict=True):
         path = out / name
         with atomic_path(path) as tmp:
-            FigureCanvasAgg(fig).print_png(str(tmp))
+            FigureCanvasAgg(fig)
+            fig.savefig(tmp, format="png")
         paths.append(path)
     return paths
 
@@ -60,12 +64,23 @@ def _path_figure(log: RunLog, title: str) -> Figure:
     stop = log.phase_mask("stop")
     if stop.any():
         ax.plot(*log["tcp_pos"][stop].T, color="tab:red", lw=2.0, label="braking (fault)")
+    _equal_scales(ax, log["tcp_pos"], log["ref_pos"][track])
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_zlabel("z (m)")
     ax.set_title(f"TCP path: {title}")
     ax.legend(loc="upper left", fontsize=8)
     return fig
+
+
+def _equal_scales(ax, *paths: np.ndarray) -> None:
+    """One scale on x, y and z: a cube about the paths' box (a flat path is shown flat)."""
+    points = np.concatenate([p.reshape(-1, 3) for p in paths])
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre, half = 0.5 * (low + high), 0.55 * max(float(np.max(high - low)), 1e-6)
+    ax.set(xlim=centre[0] + [-half, half], ylim=centre[1] + [-half, half],
+           zlim=centre[2] + [-half, half])
+    ax.set_box_aspect((1.0, 1.0, 1.0))
 
 
 def _error_figure(log: RunLog, summary: dict) -> Figure:
@@ -84,7 +99,7 @@ def _error_figure(log: RunLog, summary: dict) -> Figure:
     rms = summary.get("tracking_rms_mm")
     ax.set_title("tracking error" + ("" if rms is None else f": RMS {rms:.3g} mm, max "
                                      f"{summary.get('tracking_max_mm'):.3g} mm"))
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="best")
     fig.tight_layout()
     return fig
 
@@ -102,24 +117,28 @@ def _acceleration_figure(log: RunLog, title: str, limits: PandaLimits) -> Figure
              label="executed")
     top.set_ylabel("|TCP acceleration| (m/s²)")
     top.set_title(f"accelerations: {title}")
-    top.legend(fontsize=8)
+    top.legend(fontsize=8, loc="best")
     _shade_phases(bottom, log)
     # Ratios to the limits make the seven joints comparable on one axis.
     bottom.plot(t, (np.abs(log["ddq"]) / limits.a_max).max(axis=1), color="tab:red", lw=0.8,
                 label="joint acceleration / limit (worst joint)")
     bottom.plot(t, (np.abs(log["tau"]) / limits.tau_max).max(axis=1), color="tab:gray",
                 lw=0.8, label="torque / limit (worst joint)")
-    bottom.axhline(1.0, color="k", lw=0.6, ls="--")
+    bottom.axhline(1.0, color="k", lw=0.6, ls="--", label="the limit")
     bottom.set_xlabel("t (s)")
-    bottom.set_ylabel("peak ratio")
-    bottom.legend(fontsize=8)
+    bottom.set_ylabel("|value| / limit (ratio)")
+    bottom.legend(fontsize=8, loc="best")
     fig.tight_layout()
     return fig
 
 
 def _shade_phases(ax, log: RunLog) -> None:
+    """Shade the phases other than tracking, each colour named once in the legend."""
     t, phase = log["t"], log["phase"]
+    named = set()
     for name, colour in _PHASE_COLOURS.items():
         mask = phase == PHASES.index(name)
         if mask.any():
-            ax.axvspan(t[mask].min(), t[mask].max(), color=colour, lw=0, zorder=0)
+            label = None if _PHASE_LABELS[name] in named else _PHASE_LABELS[name]
+            named.add(_PHASE_LABELS[name])
+            ax.axvspan(t[mask].min(), t[mask].max(), color=colour, lw=0, zorder=0, label=label)

@@ -150,7 +150,8 @@ def plot_histograms(planned: dict[str, dict], path: Path, title: str) -> Path:
     bins = np.geomspace(max(lo, 1e-12), max(hi, lo * 1.01, 1e-11), 40)
     for label, p in planned.items():
         ax.hist(p["msa"], bins=bins, histtype="step", lw=1.5, label=label)
-    ax.set(xscale="log", xlabel="planned MSA (m²/s⁴)", ylabel="samples", title=title)
+    ax.set(xscale="log", xlabel="planned MSA (m²/s⁴), log scale", ylabel="samples (count)",
+           title=title)
     ax.legend(fontsize=8)
     fig.tight_layout()
     return save_png(fig, path)

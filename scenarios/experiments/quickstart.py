@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from model.promp import ProMP
 from model.writhe import gli_matrix
 from scenarios.figures.canvas import save_png
+from scenarios.figures.paths import PathView
 
 
 def helix_demos(
@@ -65,14 +66,19 @@ def quickstart(out: str | Path, seed: int = 0) -> dict:
 
 
 def _plot(demos, mean_pos, centers, axis, path: Path) -> None:
-    fig = Figure(figsize=(6, 5))
-    ax = fig.add_subplot(projection="3d")
-    for demo in demos:
-        ax.plot(*demo.T, color="goldenrod", lw=0.6, alpha=0.6)
-    ax.plot(*mean_pos.T, color="k", lw=2, label="ProMP mean")
-    ax.scatter(*centers[::5].T, s=4, color="tab:blue", label="centres of curvature")
-    ax.plot(*axis.T, color="tab:red", lw=2, label="writhe segment")
-    ax.set(xlabel="x [m]", ylabel="y [m]", zlabel="z [m]")
+    view = PathView.of([*demos, mean_pos])
+    fig = Figure(figsize=(6, 5.5))
+    ax = view.add_axes(fig, 1, 1, 1)
+    for k, demo in enumerate(demos):
+        view.plot(ax, demo, color="goldenrod", lw=0.6, alpha=0.6,
+                  label=f"demonstrations ({len(demos)})" if k == 0 else None)
+    view.plot(ax, mean_pos, color="k", lw=2, label="ProMP mean")
+    inside = np.all((centers >= view.low) & (centers <= view.high), axis=1)
+    view.scatter(ax, centers[::5][inside[::5]], s=4, color="tab:blue",
+                 label="centres of curvature (Eq. 7)")
+    view.helper_lines(ax, [axis], "helix axis: the writhe segment, clipped to the view",
+                      color="tab:red", lw=2)
+    ax.set_title("Helical demos: curvature and writhe")
     ax.legend(loc="upper left", fontsize=7)
-    fig.tight_layout()
+    view.finish(fig)
     save_png(fig, path, dpi=120)

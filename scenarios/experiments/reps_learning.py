@@ -215,15 +215,21 @@ def to_markdown(result: dict) -> str:
 
 
 def plot_curves(curves: dict[str, np.ndarray], path: Path, title: str) -> Path:
-    """Mean reward per update with a band of two standard deviations (Fig. 16)."""
-    fig = Figure(figsize=(6.5, 4))
+    """Mean reward per update with a band of two standard deviations (Fig. 16).
+
+    ``curves[label]`` is ``(repetitions, updates + 1)``: each repetition's mean reward (m, Eq.
+    23) over the samples of each batch.
+    """
+    fig = Figure(figsize=(7, 4.2))
     ax = fig.add_subplot()
     for label, c in curves.items():
         x = np.arange(c.shape[1])
         m, s = c.mean(axis=0), c.std(axis=0)
-        ax.plot(x, m, lw=2, ls="--" if label == "baseline" else "-", label=label)
-        ax.fill_between(x, m - 2 * s, m + 2 * s, alpha=0.15)
-    ax.set(xlabel="policy update", ylabel="mean reward (Eq. 23)", title=title)
-    ax.legend(fontsize=8)
+        (line,) = ax.plot(x, m, lw=2, ls="--" if label == "baseline" else "-", label=label)
+        ax.fill_between(x, m - 2 * s, m + 2 * s, color=line.get_color(), alpha=0.15, lw=0,
+                        label=f"{label}: ±2 std over {c.shape[0]} repetitions")
+    ax.set(xlabel="policy update (iteration)", ylabel="mean reward (m, Eq. 23)",
+           title=f"{title}\nlines: mean over repetitions; bands: ±2 std")
+    ax.legend(fontsize=7, ncol=2)
     fig.tight_layout()
     return save_png(fig, path)

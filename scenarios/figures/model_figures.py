@@ -1,13 +1,15 @@
 """Figures of a fitted writhe ProMP.
 
 ``plot_model(model, demos, out_dir)`` writes five PNGs (matplotlib's object-oriented API on the
-Agg canvas):
+Agg canvas). Paths are drawn as :mod:`scenarios.figures.paths` does: a planar set (the
+handwriting board) in its plane, any other in 3-D with equal scales, helper lines clipped to the
+paths' box; every series is named in a legend or colour bar.
 
 - ``demos.png``: the demos with the ProMP mean and, with contexts, the decontextualized demos
   nu_k of Eqs. (13)-(16) around Y* (Sect. 3.1);
 - ``radius_filtration.png``: R(t) of Y* with the filtration levels, the mean + std threshold,
   the candidates (size ~ persistence) and the chosen cuts (Sect. 3.2, Figs. 4-5);
-- ``segments.png``: the demos, Y* and the writhe segments in 3-D (Fig. 9);
+- ``segments.png``: the demos, Y* and the writhe segments (Fig. 9);
 - ``perturbations.png``: step changes of the strongest writhe component of each segment
   (Figs. 12-13);
 - ``samples.png``: samples of every mode against the data, with their MSA and diversity
@@ -25,120 +27,154 @@ from pathlib import Path
 
 import matplotlib
 import numpy as np
+from matplotlib.cm import ScalarMappable
+from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
 from model.gaussian import decontextualize
 from model.metrics import diversity, mean_squared_acceleration
 from model.writhe_promp import WritheProMP
 from scenarios.figures.canvas import save_png
+from scenarios.figures.paths import PathView, as_xyz
 
 __all__ = ["plot_model"]
 
 logger = logging.getLogger(__name__)
 
 
-def _xyz(p: np.ndarray) -> np.ndarray:
-    return p if p.shape[-1] == 3 else np.concatenate([p, np.zeros(p.shape[:-1] + (1,))], -1)
-
-
 def _demos_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> None:
-    panels = 1 if model.contexts_ is None else 2
-    fig = Figure(figsize=(6 * panels, 5))
-    ax = fig.add_subplot(1, panels, 1, projection="3d")
-    for d in demos:
-        ax.plot(*d.T, color="gold", lw=0.7)
-    mean = _xyz(model.promp_.mean_trajectory()[0])
-    ax.plot(*mean.T, "k-", lw=2, label="ProMP mean")
-    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Demonstrations")
-    ax.legend()
+    mean = as_xyz(model.promp_.mean_trajectory()[0])
+    panels = [("Demonstrations", demos, "tab:olive", f"demonstrations ({len(demos)})",
+               mean, "-", "ProMP mean")]
     if model.contexts_ is not None:
         nu = decontextualize(model.promp_.weights_, model.contexts_)
-        ax = fig.add_subplot(1, 2, 2, projection="3d")
-        for p in _xyz(model.trajectory(nu)[0]):
-            ax.plot(*p.T, color="tab:purple", lw=0.7)
-        ystar = _xyz(model.trajectory(model.mean_weights_)[0])
-        ax.plot(*ystar.T, "k--", lw=2, label="Y*")
-        ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)",
-               title="Decontextualized demos (Eqs. 13-16)")
-        ax.legend()
-    fig.tight_layout()
+        nu_paths = list(as_xyz(model.trajectory(nu)[0]))
+        ystar = as_xyz(model.trajectory(model.mean_weights_)[0])
+        panels.append(("Decontextualized demos (Eqs. 13-16)", nu_paths, "tab:purple",
+                       "decontextualized demos ν_k", ystar, "--", "Y*, their mean"))
+    view = PathView.of([p for panel in panels for p in (*panel[1], panel[4])])
+    fig = Figure(figsize=(6 * len(panels), 5.2))
+    for i, (title, paths, colour, label, centre, style, centre_label) in enumerate(panels):
+        ax = view.add_axes(fig, 1, len(panels), i + 1)
+        for k, d in enumerate(paths):
+            view.plot(ax, d, color=colour, lw=0.7, alpha=0.7, label=label if k == 0 else None)
+        view.plot(ax, centre, "k", ls=style, lw=2, label=centre_label)
+        ax.set_title(_with_plane(title, view))
+        ax.legend(loc="upper left", fontsize=8)
+    view.finish(fig)
     save_png(fig, path, dpi=110)
 
 
 def _radius_plot(model: WritheProMP, path: Path) -> None:
     disc = model.discovery_
     filt = disc.filtration
-    fig = Figure(figsize=(8, 4))
+    t = model.promp_.times_
+    fig = Figure(figsize=(8.5, 4.2))
     ax = fig.add_subplot()
-    ax.plot(disc.radius, "k-", lw=1.2, label="R(t) of Y*")
-    for lvl in filt.levels[:: max(1, len(filt.levels) // 20)]:
-        ax.axhline(lvl, color="tab:red", ls=":", lw=0.5)
-    ax.axhline(filt.threshold, color="tab:orange", lw=1.0, label="mean + std")
-    for c in filt.rejected:
-        ax.plot(c.index, disc.radius[c.index], "x", color="0.5")
-    for c in filt.candidates:
-        size = 4 + 12 * c.persistence / max(np.ptp(disc.radius), 1e-12)
-        ax.plot(c.index, disc.radius[c.index], "o", color="tab:blue", ms=size)
-    for cut in disc.cut_indices:
-        ax.axvline(cut, color="tab:green", lw=1.5)
-    ax.set(xlabel="sample", ylabel="radius of curvature (m)", title="Filtration and cuts")
-    ax.legend(loc="upper right")
+    step = max(1, len(filt.levels) // 20)
+    for k, lvl in enumerate(filt.levels[::step]):
+        ax.axhline(lvl, color="tab:red", ls=":", lw=0.5,
+                   label=f"filtration levels ε (every {step}th, Eq. 18)" if k == 0 else None)
+    ax.plot(t, disc.radius, "k-", lw=1.2, label="R(t) of Y*, clipped")
+    ax.axhline(filt.threshold, color="tab:orange", lw=1.0, label="threshold mean(R) + std(R)")
+    for k, c in enumerate(filt.rejected):
+        ax.plot(t[c.index], disc.radius[c.index], "x", color="0.4",
+                label="candidates below the threshold" if k == 0 else None)
+    span = max(np.ptp(disc.radius), 1e-12)
+    for k, c in enumerate(filt.candidates):
+        ax.plot(t[c.index], disc.radius[c.index], "o", color="tab:blue",
+                ms=4 + 12 * c.persistence / span,
+                label="kept candidates (size: persistence)" if k == 0 else None)
+    for k, cut in enumerate(disc.cut_indices):
+        ax.axvline(t[cut], color="tab:green", lw=1.5,
+                   label="chosen cuts (Eq. 19)" if k == 0 else None)
+    ax.set(xlabel="t (s), mean demonstration time", ylabel="radius of curvature R (m)",
+           title="Radius of curvature of Y*, filtration and cuts (Sect. 3.2)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
     save_png(fig, path, dpi=110)
 
 
 def _segments_plot(model: WritheProMP, demos: list[np.ndarray], path: Path) -> None:
+    ystar = as_xyz(model.trajectory(model.mean_weights_)[0])
+    view = PathView.of([*demos, ystar])
     fig = Figure(figsize=(7, 6))
-    ax = fig.add_subplot(projection="3d")
-    for d in demos:
-        ax.plot(*d.T, color="gold", lw=0.6, alpha=0.6)
-    ystar = _xyz(model.trajectory(model.mean_weights_)[0])
-    ax.plot(*ystar.T, "b--", lw=1.5, label="Y*")
-    for seg in model.segments_:
-        ax.plot(*seg.T, "k-", lw=3)
+    ax = view.add_axes(fig, 1, 1, 1)
+    for k, d in enumerate(demos):
+        view.plot(ax, d, color="tab:olive", lw=0.6, alpha=0.5,
+                  label=f"demonstrations ({len(demos)})" if k == 0 else None)
+    view.plot(ax, ystar, "b--", lw=1.5, label="Y*, mean decontextualized trajectory")
+    view.helper_lines(ax, model.segments_, "writhe segments (Eq. 21), clipped to the view",
+                      color="k", lw=3)
     if model.discovery_ is not None and len(model.discovery_.cut_indices):
-        ax.scatter(*ystar[model.discovery_.cut_indices].T, color="tab:green", s=40, label="cuts")
-    ax.set(xlabel="x (m)", ylabel="y (m)", zlabel="z (m)", title="Writhe segments")
-    ax.legend()
+        view.scatter(ax, ystar[model.discovery_.cut_indices], color="tab:green", s=40,
+                     label="cuts (Eq. 19)", zorder=5)
+    ax.set_title(_with_plane(f"Writhe segments ({len(model.segments_)})", view))
+    ax.legend(loc="upper left", fontsize=8)
+    view.finish(fig)
     save_png(fig, path, dpi=110)
 
 
 def _perturbation_plot(model: WritheProMP, context, path: Path) -> None:
     n_seg = len(model.segments_)
     sd = model.writhe_.std(axis=0).reshape(-1, n_seg)
-    fig = Figure(figsize=(6 * n_seg, 5))
-    cmap = matplotlib.colormaps["coolwarm"]
+    steps = np.linspace(-2, 2, 5)
+    runs = []
     for j in range(n_seg):
         chunk = int(np.argmax(sd[:, j]))
-        deltas = np.linspace(-2, 2, 5) * sd[chunk, j]
-        res = model.perturb((chunk, j), deltas, context=context)
-        ax = fig.add_subplot(1, n_seg, j + 1, projection="3d")
-        for d, p in zip(deltas, _xyz(res.positions), strict=True):
-            ax.plot(*p.T, color=cmap(0.5 + d / (4 * sd[chunk, j] + 1e-300)))
-        ax.plot(*model.segments_[j].T, "k-", lw=3)
-        ax.set_title(f"chunk {chunk} vs segment {j}: delta in +-2 sd")
+        res = model.perturb((chunk, j), steps * sd[chunk, j], context=context)
+        runs.append((j, chunk, as_xyz(res.positions)))
+    view = PathView.of([p for *_, positions in runs for p in positions])
+    cmap, norm = matplotlib.colormaps["coolwarm"], Normalize(steps[0], steps[-1])
+    fig = Figure(figsize=(5.5 * n_seg + 1.5, 5))
+    for j, chunk, positions in runs:
+        ax = view.add_axes(fig, 1, n_seg, j + 1)
+        for step, p in zip(steps, positions, strict=True):
+            view.plot(ax, p, color=cmap(norm(step)), lw=1.2)
+        view.helper_lines(ax, model.segments_[j : j + 1], f"writhe segment {j}", color="k", lw=3)
+        ax.set_title(f"writhe component (chunk {chunk}, segment {j})")
+        ax.legend(loc="upper left", fontsize=8)
+    fig.suptitle("Writhe perturbations (Figs. 12-13): one component stepped, the rest follow"
+                 + (f" ({view.plane_note()})" if view.planar else ""))
+    view.finish(fig, (ScalarMappable(norm, cmap),
+                      "change of the component (sd of the demos' writhe)"))
     save_png(fig, path, dpi=110)
 
 
 def _samples_plot(model: WritheProMP, demos: list[np.ndarray], context, path: Path,
                   seed: int) -> dict:
     modes = [("baseline", 1.0), ("writhe", 1.0), ("writhe-mean", 1.0), ("tempered", 0.5)]
-    fig = Figure(figsize=(5 * len(modes), 5))
-    stats = {}
+    n_drawn, n_shown = 200, 15
+    stats, drawn = {}, []
     for i, (mode, beta) in enumerate(modes):
-        res = model.sample(200, context, mode=mode, beta=beta,
+        res = model.sample(n_drawn, context, mode=mode, beta=beta,
                            rng=np.random.default_rng([seed, i]))
         msa = mean_squared_acceleration(res.accelerations)
         stats[mode] = {"msa_mean": float(msa.mean()), "diversity_m": diversity(res.positions)}
-        ax = fig.add_subplot(1, len(modes), i + 1, projection="3d")
-        for d in demos:
-            ax.plot(*d.T, color="gold", lw=0.6)
-        for p in _xyz(res.positions[:15]):
-            ax.plot(*p.T, "r--", lw=0.7)
+        drawn.append(as_xyz(res.positions[:n_shown]))
+    view = PathView.of([*demos, *(p for paths in drawn for p in paths)])
+    fig = Figure(figsize=(5 * len(modes), 5.4))
+    for i, ((mode, beta), paths) in enumerate(zip(modes, drawn, strict=True)):
+        ax = view.add_axes(fig, 1, len(modes), i + 1)
+        for k, d in enumerate(demos):
+            view.plot(ax, d, color="tab:olive", lw=0.6, alpha=0.6,
+                      label=f"demonstrations ({len(demos)})" if k == 0 else None)
+        for k, p in enumerate(paths):
+            view.plot(ax, p, "r--", lw=0.7,
+                      label=f"samples ({n_shown} of {n_drawn})" if k == 0 else None)
         name = mode if mode != "tempered" else f"tempered beta={beta}"
-        ax.set_title(f"{name}\nMSA {msa.mean():.3g}, diversity {stats[mode]['diversity_m']:.3g} m")
+        ax.set_title(f"{name}\nMSA {stats[mode]['msa_mean']:.3g} m²/s⁴, "
+                     f"diversity {stats[mode]['diversity_m']:.3g} m", fontsize=10)
+        ax.legend(loc="upper left", fontsize=7)
+    if view.planar:
+        fig.suptitle(f"Samples of every mode ({view.plane_note()})")
+    view.finish(fig)
     save_png(fig, path, dpi=110)
     return stats
+
+
+def _with_plane(title: str, view: PathView) -> str:
+    return f"{title}\n{view.plane_note()}" if view.planar else title
 
 
 def plot_model(model: WritheProMP, demos, out_dir, context=None, seed: int = 0) -> dict:
@@ -149,7 +185,7 @@ def plot_model(model: WritheProMP, demos, out_dir, context=None, seed: int = 0) 
     model : WritheProMP
         Fitted; the filtration figure needs ``discovery_`` (absent after ``load``: skipped).
     demos : array_like (n_demos, n_steps, n_dofs), list of (n_steps_i, n_dofs), or Demos
-        The demonstrations (any lengths), drawn in yellow.
+        The demonstrations (any lengths), drawn in olive.
     out_dir : str or Path
         Created if missing.
     context : array_like, shape (n_context,), optional
@@ -165,7 +201,7 @@ def plot_model(model: WritheProMP, demos, out_dir, context=None, seed: int = 0) 
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    demos = [_xyz(np.asarray(d, dtype=float)) for d in getattr(demos, "positions", demos)]
+    demos = [as_xyz(d) for d in getattr(demos, "positions", demos)]
     if context is None and model.contexts_ is not None:
         context = model.contexts_[0]
     figs = {"demos": out / "demos.png"}
