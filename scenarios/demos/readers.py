@@ -143,7 +143,8 @@ def _file_times(path: Path, t: np.ndarray, where: Sequence[str]) -> np.ndarray:
     if (steps <= 0).any():
         i = int(np.argmax(steps <= 0)) + 1
         raise DemoFileError(
-            f"{path}: t is not strictly increasing at {where[i]} (t={t[i]!r} after {t[i - 1]!r})"
+            f"{path}: t is not strictly increasing at {where[i]} (t = {t[i]:g} s after "
+            f"{t[i - 1]:g} s)"
         )
     return t - t[0]
 
