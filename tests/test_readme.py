@@ -108,3 +108,41 @@ def test_the_readme_examples_are_found():
     assert any(e.written.startswith("make ") and e.argv[0] in PYTHONS for e in commands)
     assert all(e.skip or e.argv[0] in PYTHONS for e in commands), [
         e.text for e in commands if not e.skip and e.argv[0] not in PYTHONS]
+
+
+def test_a_new_readme_is_planned_without_changes_to_the_test(tmp_path):
+    """Commands added to a README are found, shrunk, marked and ordered by what they read."""
+    readme = tmp_path / "README.md"
+    readme.write_text("""Intro.
+
+```bash
+make run   # the quick start
+# a comment line
+.venv/bin/python -m scenarios demos --scenario shaking --out runs/d
+.venv/bin/python -m executor run runs/d \\
+    --out runs/r
+.venv/bin/python -m scenarios msa-table --samples 50 --execute 10 --out runs/m
+```
+
+```python
+x = 1
+```
+
+```
+not a command
+```
+
+```python
+y = x + 1
+```
+""")
+    found = examples(readme)
+    assert [e.written or e.text for e in found][:1] == ["make run"]
+    assert found[0].argv[1:4] == ("-m", "executor", "run") and found[0].slow
+    demos, learn, full, reduced, first, second = found[1:]
+    assert not demos.slow and demos.outputs == ("runs/d",)
+    assert learn.argv[-2:] == ("--out", "runs/r") and learn.slow and learn.needs == (1,)
+    assert "skipped by design" in full.skip and full.outputs == ()
+    assert reduced.argv[reduced.argv.index("--execute") + 1] == "1" and not reduced.skip
+    assert reduced.argv[reduced.argv.index("--samples") + 1] == "50"
+    assert (first.kind, second.kind, second.needs) == ("python", "python", (found.index(first),))

@@ -25,6 +25,8 @@ from executor.settings import ExecutorSettings
 from scenarios.batch.runner import spawned_seed
 from scenarios.cli.app import COMMANDS, build_parser, main
 from scenarios.cli.executor_run import add_run_parser
+from scenarios.demos.files import load_demos
+from scenarios.tasks.registry import get_scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 COMMAND_NAMES = ("msa-table", "reps", "quickstart", "tune", "batch", "render", "figures",
@@ -150,6 +152,20 @@ def test_figures_command_writes_the_model_figures(tmp_path, capsys):
     for path in result["figures"].values():
         with Image.open(path) as im:
             assert im.size[0] > 300 and im.size[1] > 200
+
+
+def test_demos_command_writes_a_folder_load_demos_reads(tmp_path, capsys):
+    out = tmp_path / "demos"
+    assert main(["demos", "--scenario", "table-touch", "--n-demos", "5", "--seed", "2",
+                 "--out", str(out)]) == 0
+    assert "python -m executor run" in capsys.readouterr().out
+    demos = load_demos(out)
+    expected = get_scenario("table-touch").demos(5, np.random.default_rng(2))
+    assert demos.context_names == expected.context_names
+    np.testing.assert_array_equal(demos.contexts, expected.contexts)
+    np.testing.assert_array_equal(demos.positions[3], expected.positions[3])
+    assert main(["demos", "--scenario", "shaking", "--out", str(out)]) == 2
+    assert "already holds demonstration files" in _one_error_line(capsys.readouterr().err)
 
 
 def test_render_command_writes_a_gif(run_dir, tmp_path, capsys):
