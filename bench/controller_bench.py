@@ -4,10 +4,12 @@ One tick = input checks + kinematics + QP assembly + solve (the executor adds ru
 controllers track the same TCP circle from the ready pose at 1 kHz; ours and pink (FrameTask
 on the TCP + PostureTask, configuration and velocity limits, solver DAQP) run in alternating
 blocks so that machine noise hits both alike. Prints one JSON object; the target is a median
-ratio pink / ours >= 2.5 with DAQP. That comparison, like the per-solver medians, runs our full
-solve path (``unconstrained_shortcut=False``: the solver is called every tick, as pink does);
-``ours_daqp_shortcut`` is the default controller, which skips the solver on ticks where no
-limit is active at the unconstrained optimum, in the same alternating blocks.
+ratio pink / ours >= 2.5 with DAQP. That comparison, like the per-solver medians, runs the
+fused controller with the solver called every tick (``unconstrained_shortcut=False``), as pink
+does; ``ours_plain_daqp`` is the plain :class:`~controllers.DiffIKController` (tasks and
+limits summed by ``build_qp``) and ``ours_daqp_shortcut`` the executor's default
+(:class:`~controllers.FusedDiffIKController` skipping the solver on ticks where no limit is
+active at the unconstrained optimum), in the same alternating blocks.
 
 Usage: ``python bench/controller_bench.py [--ticks N] [--rounds R]``
 """
@@ -24,7 +26,14 @@ import numpy as np
 
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
-from controllers import SUPPORTED_SOLVERS, DiffIKController, IKSettings, PandaModel  # noqa: E402
+from controllers import (  # noqa: E402
+    SUPPORTED_SOLVERS,
+    DiffIKController,
+    FusedDiffIKController,
+    IKSettings,
+    PandaModel,
+)
+from controllers.solvers import solver_options  # noqa: E402
 
 TARGET_RATIO = 2.5
 
@@ -39,10 +48,11 @@ def circle(p0: np.ndarray, t: float, radius: float = 0.1, freq: float = 0.5):
 
 
 class Ours:
-    def __init__(self, robot: PandaModel, solver: str, shortcut: bool = False) -> None:
+    def __init__(self, robot: PandaModel, solver: str, shortcut: bool = False,
+                 plain: bool = False) -> None:
         self.robot = robot
-        self.ctrl = DiffIKController(robot, IKSettings(solver=solver,
-                                                       unconstrained_shortcut=shortcut))
+        settings = IKSettings(solver=solver, unconstrained_shortcut=shortcut)
+        self.ctrl = (DiffIKController if plain else FusedDiffIKController)(robot, settings)
         self.q = robot.q_neutral.copy()
         self.ctrl.reset(self.q)
         self.p0 = robot.fk(self.q)[0]
@@ -106,7 +116,7 @@ def qpsolvers_overhead(robot: PandaModel, n: int) -> dict:
     import qpsolvers
 
     ours = Ours(robot, "daqp")
-    opts = ours.ctrl._options
+    opts = solver_options("daqp", ours.ctrl.settings.solver_tolerance)
     t_qps, t_raw = [], []
     for _ in range(n):
         ours.tick()
@@ -138,16 +148,19 @@ def main() -> None:
     robot = PandaModel()
     ours = Ours(robot, "daqp")
     fast = Ours(robot, "daqp", shortcut=True)
+    plain = Ours(robot, "daqp", plain=True)
     pink_ctrl = Pink(robot, ours.ctrl.settings)
     for _ in range(50):  # warm-up: imports, caches, first allocations
         ours.tick()
         fast.tick()
+        plain.tick()
         pink_ctrl.tick()
     fast.ctrl.n_steps = fast.ctrl.n_shortcut = 0
-    t_ours, t_fast, t_pink = [], [], []
+    t_ours, t_fast, t_plain, t_pink = [], [], [], []
     for _ in range(args.rounds):
         t_ours += [ours.tick() for _ in range(args.ticks)]
         t_fast += [fast.tick() for _ in range(args.ticks)]
+        t_plain += [plain.tick() for _ in range(args.ticks)]
         t_pink += [pink_ctrl.tick() for _ in range(args.ticks)]
 
     per_solver = {"daqp": stats(t_ours)["median_us"]}
@@ -169,6 +182,8 @@ def main() -> None:
         "solve_path": "ours_daqp and solver_median_us: solver every tick (shortcut off)",
         "ours_daqp": s_ours,
         "pink_daqp": s_pink,
+        "ours_plain_daqp": stats(t_plain),
+        "speedup_vs_pink_plain": s_pink["median_us"] / stats(t_plain)["median_us"],
         "speedup_vs_pink": ratio,
         # The default controller: the solver is skipped where no limit is active.
         "ours_daqp_shortcut": dict(s_fast, shortcut_fraction=fast.ctrl.n_shortcut

@@ -1,19 +1,88 @@
 """Constraints of the differential-IK QP over the joint velocity command ``v`` (rad/s).
 
-Each class contributes one piece of the QP: joint limits as box bounds ``lb <= v <= ub`` (the
-cheapest constraints for every solver), the Cartesian velocity limit as rows ``G v <= h``.
-Bounds of several limits are intersected in place, so ``lb``/``ub`` must start at ``-inf``/``inf``.
-The command ``v`` is held for one control period ``dt``: ``q_next = q + v dt``.
+Two contracts: :class:`BoundLimit` (joint limits as box bounds ``lb <= v <= ub``, the cheapest
+constraints for every solver) and :class:`RowLimit` (inequality rows ``G v <= h``). The command
+``v`` is held for one control period ``dt``: ``q_next = q + v dt``. Implementations:
+:class:`ConfigurationLimit`, :class:`VelocityLimit`, :class:`AccelerationLimit` (bounds) and
+:class:`CartesianVelocityLimit` (rows).
 """
 
 from __future__ import annotations
 
+import abc
 import operator
 
 import numpy as np
 
 from controllers.errors import InvalidConfigurationError
 from controllers.kinematics import Kinematics
+
+
+class BoundLimit(abc.ABC):
+    """A joint limit expressed as box bounds on the velocity command ``v`` (rad/s).
+
+    Bounds of several limits are *intersected* in place: :meth:`bounds` may only lower ``ub``
+    and raise ``lb`` (``ub = min(ub, own upper)``, ``lb = max(lb, own lower)``), so the caller
+    starts them at ``+inf``/``-inf``. A limit whose bounds cross for some joint (``lb > ub``)
+    means no command satisfies it; :func:`controllers.qp.build_qp` merges crossings of rounding
+    size and reports the others (:class:`~controllers.errors.QPInfeasibleError`), naming the
+    limit by :attr:`name`.
+
+    Attributes
+    ----------
+    name : str
+        Short name used in error messages ("position", "velocity", ...).
+    """
+
+    name: str = "limit"
+
+    @abc.abstractmethod
+    def bounds(self, q: np.ndarray, dq_prev: np.ndarray, dt: float, lb: np.ndarray,
+               ub: np.ndarray) -> None:
+        """Intersect ``[lb, ub]`` with this limit's bounds at the current state, in place.
+
+        Parameters
+        ----------
+        q : numpy.ndarray, shape (n,)
+            Measured configuration (rad).
+        dq_prev : numpy.ndarray, shape (n,)
+            Previous velocity command (rad/s).
+        dt : float
+            Control period (s), the time ``v`` is held.
+        lb, ub : numpy.ndarray, shape (n,)
+            Lower and upper bounds on ``v`` (rad/s), updated in place.
+        """
+
+
+class RowLimit(abc.ABC):
+    """A limit expressed as ``n_rows`` linear inequality rows ``G v <= h`` on the command.
+
+    ``G`` has units of the constrained quantity per rad/s (e.g. m/s per rad/s for a TCP
+    velocity) and ``h`` the quantity's units; rows are written in place into the slices of
+    the :class:`~controllers.qp.QPWorkspace` that :func:`controllers.qp.build_qp` hands over.
+
+    Attributes
+    ----------
+    name : str
+        Short name used in error messages.
+    n_rows : int
+        Number of rows written by :meth:`inequalities`.
+    """
+
+    name: str = "rows"
+    n_rows: int = 0
+
+    @abc.abstractmethod
+    def inequalities(self, kin: Kinematics, G: np.ndarray, h: np.ndarray) -> None:
+        """Write the rows ``G v <= h`` at the kinematics ``kin``, in place.
+
+        Parameters
+        ----------
+        kin : Kinematics
+            TCP pose and Jacobian at the measured configuration.
+        G : numpy.ndarray, shape (n_rows, n)
+        h : numpy.ndarray, shape (n_rows,)
+        """
 
 
 def _positive_vector(x: np.ndarray, name: str) -> np.ndarray:
@@ -56,7 +125,7 @@ def braking_velocity(distance: np.ndarray, a_max: np.ndarray, dt: float) -> np.n
     return (m + r) * step
 
 
-class ConfigurationLimit:
+class ConfigurationLimit(BoundLimit):
     """Joint position limits as velocity bounds that keep braking possible.
 
     ``v <= min(B(q_max - q), (q_max - q) / dt, v_cap)`` and symmetrically below, with ``B`` the
@@ -80,7 +149,7 @@ class ConfigurationLimit:
 
     name = "position"
 
-    def __init__(self, q_min: np.ndarray, q_max: np.ndarray, a_max: np.ndarray,
+    def __init__(self, *, q_min: np.ndarray, q_max: np.ndarray, a_max: np.ndarray,
                  v_cap: np.ndarray | None = None) -> None:
         self.q_min = np.array(q_min, dtype=float)
         self.q_max = np.array(q_max, dtype=float)
@@ -141,7 +210,7 @@ class ConfigurationLimit:
         np.maximum(lb, -v[n:], out=lb)
 
 
-class VelocityLimit:
+class VelocityLimit(BoundLimit):
     """Joint velocity limits ``|v| <= v_max`` (rad/s).
 
     Parameters
@@ -157,7 +226,7 @@ class VelocityLimit:
 
     name = "velocity"
 
-    def __init__(self, v_max: np.ndarray) -> None:
+    def __init__(self, *, v_max: np.ndarray) -> None:
         self.v_max = _positive_vector(v_max, "v_max")
         self.v_min = -self.v_max
 
@@ -168,7 +237,7 @@ class VelocityLimit:
         np.maximum(lb, self.v_min, out=lb)
 
 
-class AccelerationLimit:
+class AccelerationLimit(BoundLimit):
     """Joint acceleration limits w.r.t. the previous command: ``|v - v_prev| <= a_max dt``.
 
     Parameters
@@ -179,7 +248,7 @@ class AccelerationLimit:
 
     name = "acceleration"
 
-    def __init__(self, a_max: np.ndarray) -> None:
+    def __init__(self, *, a_max: np.ndarray) -> None:
         self.a_max = _positive_vector(a_max, "a_max")
         self._buf = np.empty_like(self.a_max)
         self._step = np.empty_like(self.a_max)
@@ -203,7 +272,7 @@ class AccelerationLimit:
         np.maximum(lb, buf, out=lb)
 
 
-class CartesianVelocityLimit:
+class CartesianVelocityLimit(RowLimit):
     """TCP translation speed limit as six inequality rows ``|J_v v|_i <= v_max / sqrt(3)``.
 
     The box inscribed in the speed ball ``||J_v v|| <= v_max`` keeps the constraint linear.
@@ -217,7 +286,7 @@ class CartesianVelocityLimit:
     name = "cartesian velocity"
     n_rows = 6
 
-    def __init__(self, v_max: float) -> None:
+    def __init__(self, *, v_max: float) -> None:
         if not (np.isfinite(v_max) and v_max > 0):
             raise InvalidConfigurationError(f"v_max must be > 0 m/s, got {v_max}")
         self.v_max = float(v_max)

@@ -4,42 +4,26 @@ The QP, over the joint velocity command ``v`` (rad/s) held for one period ``dt``
 
     min_v  1/2 v^T H v + c^T v   s.t.  lb <= v <= ub,  G v <= h
 
-``H`` and ``c`` are the sums of the tasks' pieces (:mod:`controllers.tasks`), ``lb``/``ub`` the
-intersection of the joint limits' bounds and ``G``/``h`` the stacked inequality rows
-(:mod:`controllers.limits`); crossed bounds are merged when they are rounding and reported
-otherwise. The problem is solved by :mod:`controllers.solvers` (:func:`solve_ik` does both).
+``H`` and ``c`` are the sums of the tasks' pieces (:class:`controllers.tasks.Task`), ``lb``/``ub``
+the intersection of the joint limits' bounds (:class:`controllers.limits.BoundLimit`) and
+``G``/``h`` the stacked inequality rows (:class:`controllers.limits.RowLimit`); crossed bounds
+are merged when they are rounding and reported otherwise. The problem is solved by
+:mod:`controllers.solvers` (:func:`solve_ik` does both).
 """
 
 from __future__ import annotations
 
 import operator
 from collections.abc import Sequence
-from typing import Protocol
 
 import numpy as np
 import qpsolvers
 
 from controllers.errors import QPInfeasibleError
 from controllers.kinematics import Kinematics
+from controllers.limits import BoundLimit, RowLimit
 from controllers.solvers import solve_problem
-
-
-class Task(Protocol):
-    def contribute(self, kin: Kinematics, H: np.ndarray, c: np.ndarray) -> None: ...
-
-
-class BoundLimit(Protocol):
-    name: str
-
-    def bounds(self, q: np.ndarray, dq_prev: np.ndarray, dt: float, lb: np.ndarray,
-               ub: np.ndarray) -> None: ...
-
-
-class RowLimit(Protocol):
-    name: str
-    n_rows: int
-
-    def inequalities(self, kin: Kinematics, G: np.ndarray, h: np.ndarray) -> None: ...
+from controllers.tasks import Task
 
 
 class QPWorkspace:

@@ -12,7 +12,7 @@ from controllers.solvers import check_solver
 
 @dataclass
 class IKSettings:
-    """Configuration of :class:`DiffIKController`.
+    """Configuration of :class:`~controllers.diffik.DiffIKController` (and its fused form).
 
     Attributes
     ----------
@@ -48,6 +48,10 @@ class IKSettings:
         limit. Below 1 it leaves slack so that a measured configuration slightly ahead of the
         commanded one (simulator tracking error) does not empty the bounds near a limit: with
         0.9 the slack is 0.1 a_max dt per period.
+    position_margin : float
+        Distance (rad) kept inside each joint position limit by the position bounds, >= 0.
+        The executor keeps one so that its stop check, which allows for the jerk ramp of a
+        real brake, never trips on a reference that rides the QP's braking curve.
     cartesian_velocity_limit : bool
         Also bound the TCP translation speed by Franka's 1.7 m/s (six inequality rows).
     unconstrained_shortcut : bool
@@ -57,9 +61,10 @@ class IKSettings:
         solve) satisfies every bound and row exactly, it is the QP's optimum (KKT conditions
         with zero multipliers), the very point the solver would return. While tracking, no
         limit is active in most periods, and the solve is a few µs instead of a solver call;
-        otherwise the configured solver runs as without the shortcut. Only the default task
-        and limit lists use it (edited lists may lose the strict convexity); see
-        :attr:`DiffIKController.n_shortcut`.
+        otherwise the configured solver runs as without the shortcut. Only
+        :class:`~controllers.diffik_fused.FusedDiffIKController` with its default task and
+        limit lists uses it (edited lists may lose the strict convexity); see its
+        ``n_shortcut``.
     """
 
     solver: str = "daqp"
@@ -78,6 +83,7 @@ class IKSettings:
     acceleration_scale: float = 1.0
     solver_tolerance: float = 1e-9
     braking_fraction: float = 0.9
+    position_margin: float = 0.0
     cartesian_velocity_limit: bool = False
     unconstrained_shortcut: bool = True
 
@@ -100,6 +106,9 @@ class IKSettings:
             if not 0 < getattr(self, name) <= 1:
                 raise InvalidConfigurationError(f"IKSettings.{name} must be in (0, 1], got "
                                                 f"{getattr(self, name)}")
+        if self.position_margin > 0.1:
+            raise InvalidConfigurationError(f"IKSettings.position_margin must be in [0, 0.1] "
+                                            f"rad, got {self.position_margin}")
         if max(self.position_gain, self.orientation_gain) * self.dt >= 1:
             raise InvalidConfigurationError("feedback gains must stay below 1 / dt, else the "
                                             "discrete loop overshoots")

@@ -1,13 +1,13 @@
 """Objective terms of the differential-IK QP over the joint velocity command ``v`` (rad/s).
 
-Each task adds ``1/2 ||A v - b||^2_W`` to the objective, i.e. ``H += A^T W A`` and
-``c -= A^T W b`` for the QP ``min 1/2 v^T H v + c^T v``. Targets are velocities: a feedforward
-reference plus a proportional correction of the current error (closed-loop inverse
-kinematics), all in the base frame.
+:class:`Task` is the contract; :class:`FrameTask`, :class:`PostureTask` and :class:`DampingTask`
+implement it. Targets are velocities: a feedforward reference plus a proportional correction of
+the current error (closed-loop inverse kinematics), all in the base frame.
 """
 
 from __future__ import annotations
 
+import abc
 import math
 
 import numpy as np
@@ -19,6 +19,40 @@ from controllers.kinematics import Kinematics
 
 _dpotrf = scipy.linalg.lapack.dpotrf
 _log3 = pin.log3
+
+
+class Task(abc.ABC):
+    """One term of the QP objective ``min_v 1/2 v^T H v + c^T v``.
+
+    A task asks for ``A v = b`` in a weighted least-squares sense, i.e. it adds the cost
+    ``1/2 ||A v - b||^2_W`` with ``A`` of shape ``(m, n)`` (rows in the task's own units per
+    rad/s of joint velocity), ``b`` the desired task velocity (m/s, rad/s or rad/s) and ``W``
+    symmetric positive semi-definite. Expanded, and dropping the constant:
+
+    ``H += A^T W A``  and  ``c -= A^T W b``
+
+    (the sign of ``c``: the linear term of ``1/2 ||A v - b||^2`` is ``-b^T A v``). Weights are
+    relative to the frame task's translation rows (per (m/s)^2), so a weight of 1e-3 on a
+    joint-space term makes 1 rad/s cost as much as 3.2 cm/s of TCP velocity error. Every task
+    is convex, so any sum of tasks is, and ``H`` stays symmetric.
+
+    Implementations write into the caller's arrays in place (the 1 kHz loop allocates
+    nothing): ``H`` and ``c`` are the :class:`~controllers.qp.QPWorkspace` buffers.
+    """
+
+    @abc.abstractmethod
+    def contribute(self, kin: Kinematics, H: np.ndarray, c: np.ndarray) -> None:
+        """Add this task's ``A^T W A`` to ``H`` (n, n) and ``-A^T W b`` to ``c`` (n,), in place.
+
+        Parameters
+        ----------
+        kin : Kinematics
+            TCP pose and Jacobian at the configuration ``kin.q`` (rad).
+        H : numpy.ndarray, shape (n, n)
+            Hessian accumulated so far (C-contiguous).
+        c : numpy.ndarray, shape (n,)
+            Linear term accumulated so far.
+        """
 
 
 def _nonnegative(value: float, name: str, allow_inf: bool = False) -> float:
@@ -35,12 +69,15 @@ def _diagonal(H: np.ndarray) -> np.ndarray:
     return H.reshape(-1)[:: H.shape[0] + 1]
 
 
-class FrameTask:
+class FrameTask(Task):
     """Track a TCP position and orientation.
 
     Desired twist ``xi = [v_ref + k_p e_p; w_ref + k_o e_o]`` with ``e_p = p_ref - p`` and the
     world-frame rotation error ``e_o = log3(R_ref R^T)``; cost
-    ``1/2 (w_p ||J_v v - xi_v||^2 + w_o ||J_w v - xi_w||^2)``. For large errors the gain drops
+    ``1/2 (w_p ||J_v v - xi_v||^2 + w_o ||J_w v - xi_w||^2)``, i.e. :class:`Task` with
+    ``A = J`` (6, n; LOCAL_WORLD_ALIGNED, rows m/s and rad/s per rad/s), ``b = xi`` and
+    ``W = diag(w_p I_3, w_o I_3)``. Errors are target minus current, so a positive gain drives
+    the TCP toward the target. For large errors the gain drops
     to ``sqrt(2 d / |e|)`` (feedback speed ``sqrt(2 d |e|)``, the largest that deceleration
     ``d`` stops within the error), so that joint acceleration limits do not turn a large
     error into a limit cycle.
@@ -63,7 +100,7 @@ class FrameTask:
         ``|e_p|`` (m) and ``|e_o|`` (rad) at the last :meth:`twist`.
     """
 
-    def __init__(self, position_weight: float = 1.0, orientation_weight: float = 1.0,
+    def __init__(self, *, position_weight: float = 1.0, orientation_weight: float = 1.0,
                  position_gain: float = 100.0, orientation_gain: float = 100.0,
                  position_deceleration: float = np.inf,
                  orientation_deceleration: float = np.inf) -> None:
@@ -174,10 +211,11 @@ class FrameTask:
         c -= self._g
 
 
-class PostureTask:
+class PostureTask(Task):
     """Pull the joints toward a reference posture (regularizes the redundant direction).
 
-    Cost ``1/2 w ||v - k (q_ref - q)||^2``.
+    Cost ``1/2 w ||v - k (q_ref - q)||^2``: :class:`Task` with ``A = I``, ``b = k (q_ref - q)``
+    (rad/s; target minus current) and ``W = w I``.
 
     Parameters
     ----------
@@ -189,7 +227,7 @@ class PostureTask:
         Proportional gain (1/s).
     """
 
-    def __init__(self, target: np.ndarray, weight: float = 1e-3, gain: float = 1.0) -> None:
+    def __init__(self, *, target: np.ndarray, weight: float = 1e-3, gain: float = 1.0) -> None:
         self.weight = _nonnegative(weight, "posture weight")
         self.gain = _nonnegative(gain, "posture gain")
         self.target = np.array(target, dtype=float)
@@ -214,13 +252,14 @@ class PostureTask:
         self._diag += self.weight
 
 
-class DampingTask:
+class DampingTask(Task):
     """Levenberg–Marquardt damping ``1/2 lambda ||v||^2`` that grows near singularities.
 
     ``lambda = damping + singular_damping (1 - w / w0)^2`` when the manipulability
     ``w = sqrt(det(J J^T))`` (Yoshikawa) drops below ``w0``, else ``damping`` (the damped
     least-squares rule of Nakamura and Hanafusa). Near a singularity the damping trades
-    tracking accuracy for bounded joint velocities.
+    tracking accuracy for bounded joint velocities. :class:`Task` with ``A = I``, ``b = 0`` and
+    ``W = lambda I`` (per (rad/s)^2).
 
     Parameters
     ----------
@@ -239,7 +278,7 @@ class DampingTask:
         ``w`` at the last :meth:`contribute`.
     """
 
-    def __init__(self, damping: float = 1e-6, singular_damping: float = 1e-2,
+    def __init__(self, *, damping: float = 1e-6, singular_damping: float = 1e-2,
                  manipulability_threshold: float = 0.01) -> None:
         self.damping = _nonnegative(damping, "damping")
         self.singular_damping = _nonnegative(singular_damping, "singular_damping")

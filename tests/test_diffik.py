@@ -9,6 +9,7 @@ import pytest
 from controllers import (
     SUPPORTED_SOLVERS,
     DiffIKController,
+    FusedDiffIKController,
     IKResult,
     IKSettings,
     InvalidConfigurationError,
@@ -17,7 +18,6 @@ from controllers import (
     VelocityLimit,
     build_qp,
 )
-from controllers.result import _ik_result
 
 
 def smooth_circle(p0, t, radius=0.08, freq=0.5, ramp=1.0):
@@ -214,7 +214,7 @@ def test_controller_assembly_equals_build_qp(robot, near_limits):
     # The controller assembles its default QP in fused form (fewer array operations); the
     # generic build_qp sums the same task and limit objects term by term.
     rng = np.random.default_rng(7)
-    ctrl = DiffIKController(robot)
+    ctrl = FusedDiffIKController(robot)
     dt = ctrl.settings.dt
     n_compared = n_infeasible = 0
     while n_compared < 25:
@@ -228,11 +228,11 @@ def test_controller_assembly_equals_build_qp(robot, near_limits):
         except QPInfeasibleError as exc:
             # Moving fast toward a near limit: both assemblies refuse, naming the same joint.
             with pytest.raises(QPInfeasibleError) as fused_exc:
-                ctrl._assemble(kin, dt)
+                ctrl.assemble(kin, dt)
             assert str(fused_exc.value) == str(exc)
             n_infeasible += 1
             continue
-        fused = ctrl._assemble(kin, dt)  # in the controller's workspace, not build_qp's
+        fused = ctrl.assemble(kin, dt)  # in the controller's workspace, not build_qp's
         n_compared += 1
         np.testing.assert_allclose(fused.P, generic.P, rtol=1e-14, atol=1e-15)
         np.testing.assert_allclose(fused.q, generic.q, rtol=1e-14, atol=1e-15)
@@ -248,14 +248,14 @@ def test_controller_assembly_equals_build_qp(robot, near_limits):
 
 def test_controller_assembly_near_a_singularity_equals_build_qp(robot):
     # The damping (and hence the cached mu I) changes from tick to tick here.
-    ctrl = DiffIKController(robot)
+    ctrl = FusedDiffIKController(robot)
     q = np.array([0.0, 0.3, 0.0, -0.0698, 0.0, 0.4, 0.0])
     ctrl.reset(q)
     far = robot.fk(q)[0] * 1.5
     for _ in range(30):
         kin = robot.compute_kinematics(q.copy())
-        ctrl.frame_task.set_target(far, ctrl._hold_rotation)
-        fused = ctrl._assemble(kin, ctrl.settings.dt)
+        ctrl.frame_task.set_target(far, ctrl.hold_rotation)
+        fused = ctrl.assemble(kin, ctrl.settings.dt)
         H = fused.P.copy()
         generic = build_qp(kin, ctrl.tasks, ctrl.limits, ctrl.previous_command,
                            ctrl.settings.dt)
@@ -266,9 +266,11 @@ def test_controller_assembly_near_a_singularity_equals_build_qp(robot):
 
 def test_edited_limit_list_is_honoured(robot):
     # Replacing a limit after construction leaves the fused assembly for build_qp.
-    ctrl = DiffIKController(robot)
+    ctrl = FusedDiffIKController(robot)
+    assert ctrl.uses_fast_path and not DiffIKController(robot).uses_fast_path
     slow = 0.01 * robot.limits.v_max
-    ctrl.limits[1] = VelocityLimit(slow)
+    ctrl.limits[1] = VelocityLimit(v_max=slow)
+    assert not ctrl.uses_fast_path
     q = robot.q_neutral.copy()
     ctrl.reset(q)
     target = robot.fk(q)[0] + np.array([0.05, 0.0, 0.0])
@@ -291,7 +293,7 @@ def test_reset_to_a_velocity_beyond_the_limits_is_infeasible(robot):
 
 def test_fast_result_is_an_ordinary_frozen_result():
     dq, q_next = np.arange(7.0), np.ones(7)
-    fast = _ik_result(dq, q_next, 12.5, 1e-3)
+    fast = IKResult.of(dq, q_next, 12.5, 1e-3)
     assert fast == IKResult(dq=dq, q_next=q_next, solve_time_us=12.5, position_error=1e-3)
     assert fast.status == "ok" and fast.dq is dq
     with pytest.raises(dataclasses.FrozenInstanceError):
@@ -317,8 +319,9 @@ def lockstep(robot, settings, n_steps, reference, dq0=None, atol=1e-9):
 
     The state follows the shortcut controller; both get the same q and target every period.
     """
-    on = DiffIKController(robot, dataclasses.replace(settings, unconstrained_shortcut=True))
-    off = DiffIKController(robot, dataclasses.replace(settings, unconstrained_shortcut=False))
+    on = FusedDiffIKController(robot, dataclasses.replace(settings, unconstrained_shortcut=True))
+    off = FusedDiffIKController(robot,
+                                dataclasses.replace(settings, unconstrained_shortcut=False))
     q = robot.q_neutral.copy()
     on.reset(q, dq0)
     off.reset(q, dq0)
@@ -379,3 +382,27 @@ def test_shortcut_with_cartesian_velocity_rows(robot):
 def test_shortcut_setting_must_be_a_bool():
     with pytest.raises(InvalidConfigurationError, match="unconstrained_shortcut"):
         IKSettings(unconstrained_shortcut=1)
+
+
+@pytest.mark.parametrize("cartesian_rows", [False, True])
+def test_fused_controller_equals_the_plain_one(robot, cartesian_rows):
+    """The fast path (fused QP, solver shortcut) against the plain controller, in closed loop.
+
+    The state follows the plain controller; both get the same q and target every period,
+    through an abrupt start that saturates the acceleration bounds and into steady tracking.
+    """
+    settings = IKSettings(cartesian_velocity_limit=cartesian_rows)
+    plain, fused = DiffIKController(robot, settings), FusedDiffIKController(robot, settings)
+    assert fused.uses_fast_path and not plain.uses_fast_path
+    p0, _ = robot.fk(robot.q_neutral)
+    q = robot.q_neutral.copy()
+    plain.reset(q)
+    fused.reset(q)
+    for k in range(300):
+        pos, vel = smooth_circle(p0, k * settings.dt, freq=1.0, ramp=0.02)
+        a, b = plain.step(q, pos, vel), fused.step(q, pos, vel)
+        np.testing.assert_allclose(b.dq, a.dq, rtol=0, atol=1e-9, err_msg=f"period {k}")
+        np.testing.assert_allclose(b.q_next, a.q_next, rtol=0, atol=1e-12)
+        assert b.position_error == a.position_error
+        q = a.q_next
+    assert 0 < fused.n_shortcut < fused.n_steps == plain.n_steps == 300

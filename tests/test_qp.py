@@ -70,7 +70,7 @@ def limit_bounds(limit, q, dq_prev, dt=DT):
 def test_configuration_limit_near_far_and_beyond(robot):
     lim = robot.limits
     v_cap = lim.v_max
-    cfg = ConfigurationLimit(lim.q_min, lim.q_max, lim.a_max, v_cap=v_cap)
+    cfg = ConfigurationLimit(q_min=lim.q_min, q_max=lim.q_max, a_max=lim.a_max, v_cap=v_cap)
     zero = np.zeros(7)
     # Far from every limit the bound exceeds v_cap: nothing is written.
     lb, ub = limit_bounds(cfg, robot.q_neutral, zero)
@@ -88,7 +88,7 @@ def test_configuration_limit_near_far_and_beyond(robot):
     assert ub[0] == pytest.approx(-1e-4 / DT)
     # Uncapped, the braking bound is always evaluated; the capped one agrees wherever it is
     # below the cap, on either side of the activity threshold.
-    uncapped = ConfigurationLimit(lim.q_min, lim.q_max, lim.a_max)
+    uncapped = ConfigurationLimit(q_min=lim.q_min, q_max=lim.q_max, a_max=lim.a_max)
     rng = np.random.default_rng(7)
     for _ in range(50):
         q = rng.uniform(lim.q_min, lim.q_max)
@@ -104,10 +104,10 @@ def test_configuration_limit_near_far_and_beyond(robot):
 def test_velocity_and_acceleration_limits(robot):
     v_max, a_max = robot.limits.v_max, robot.limits.a_max
     dq_prev = np.linspace(-1, 1, 7)
-    lb, ub = limit_bounds(VelocityLimit(v_max), robot.q_neutral, dq_prev)
+    lb, ub = limit_bounds(VelocityLimit(v_max=v_max), robot.q_neutral, dq_prev)
     np.testing.assert_array_equal(ub, v_max)
     np.testing.assert_array_equal(lb, -v_max)
-    lb, ub = limit_bounds(AccelerationLimit(a_max), robot.q_neutral, dq_prev)
+    lb, ub = limit_bounds(AccelerationLimit(a_max=a_max), robot.q_neutral, dq_prev)
     np.testing.assert_allclose(ub, dq_prev + a_max * DT)
     np.testing.assert_allclose(lb, dq_prev - a_max * DT)
 
@@ -119,10 +119,12 @@ def test_braking_stops_a_fast_joint_at_its_limit(robot, noise):
     # deceleration of 0.9 a_max every period stays feasible and no limit is crossed.
     lim = robot.limits
     rng = np.random.default_rng(6)
-    limits = [ConfigurationLimit(lim.q_min, lim.q_max, 0.9 * lim.a_max, v_cap=lim.v_max),
-              VelocityLimit(lim.v_max), AccelerationLimit(lim.a_max)]
+    limits = [ConfigurationLimit(q_min=lim.q_min, q_max=lim.q_max, a_max=0.9 * lim.a_max,
+                                 v_cap=lim.v_max),
+              VelocityLimit(v_max=lim.v_max), AccelerationLimit(a_max=lim.a_max)]
     q = robot.q_neutral.copy()
-    tasks = [PostureTask(lim.q_max + 1.0, weight=1.0, gain=50.0), DampingTask(1e-6, 0.0)]
+    tasks = [PostureTask(target=lim.q_max + 1.0, weight=1.0, gain=50.0),
+             DampingTask(damping=1e-6, singular_damping=0.0)]
     dq_prev = np.zeros(7)
     peak = np.zeros(7)
     for _ in range(2000):
@@ -155,7 +157,7 @@ def make_tasks(kin, target_p, target_R, v_ref, w_ref, posture=1e-3, damping=1e-4
     frame = FrameTask(position_weight=1.0, orientation_weight=orientation_weight,
                       position_gain=50.0, orientation_gain=20.0)
     frame.set_target(target_p, target_R, v_ref, w_ref)
-    post = PostureTask(kin.q + 0.1, weight=posture, gain=2.0)
+    post = PostureTask(target=kin.q + 0.1, weight=posture, gain=2.0)
     damp = DampingTask(damping=damping, singular_damping=0.0)
     return [frame, post, damp]
 
@@ -177,7 +179,7 @@ def stacked_least_squares(kin, target_p, target_R, v_ref, w_ref, posture=1e-3, d
 @pytest.mark.parametrize("solver", SUPPORTED_SOLVERS)
 def test_unconstrained_equals_damped_least_squares(robot, solver):
     rng = np.random.default_rng(2)
-    wide = [VelocityLimit(np.full(7, 1e3))]
+    wide = [VelocityLimit(v_max=np.full(7, 1e3))]
     for _ in range(5):
         kin, tp, tR, v_ref, w_ref, dq_prev = random_state(robot, rng)
         lam = 1e-3
@@ -200,8 +202,8 @@ def test_unconstrained_equals_damped_least_squares(robot, solver):
 def franka_limits(robot, acc_scale=1.0):
     lim = robot.limits
     a = acc_scale * lim.a_max
-    return [ConfigurationLimit(lim.q_min, lim.q_max, a, v_cap=lim.v_max),
-            VelocityLimit(lim.v_max), AccelerationLimit(a)]
+    return [ConfigurationLimit(q_min=lim.q_min, q_max=lim.q_max, a_max=a, v_cap=lim.v_max),
+            VelocityLimit(v_max=lim.v_max), AccelerationLimit(a_max=a)]
 
 
 def test_constrained_solution_agrees_across_solvers_and_with_bvls(robot):
@@ -228,13 +230,13 @@ def test_constrained_solution_agrees_across_solvers_and_with_bvls(robot):
 def test_cartesian_velocity_rows_agree_across_solvers(robot):
     rng = np.random.default_rng(4)
     lim = robot.limits
-    rows = [CartesianVelocityLimit(lim.cartesian_v_max)]
+    rows = [CartesianVelocityLimit(v_max=lim.cartesian_v_max)]
     ws = QPWorkspace(7, 6)
     for _ in range(5):
         kin, tp, tR, v_ref, w_ref, _ = random_state(robot, rng)
         v_ref = 3.0 * v_ref / np.linalg.norm(v_ref)  # beyond 1.7 m/s: the rows bind
         tasks = make_tasks(kin, tp, tR, v_ref, w_ref)
-        problem = build_qp(kin, tasks, [VelocityLimit(np.full(7, 1e3))], np.zeros(7), DT,
+        problem = build_qp(kin, tasks, [VelocityLimit(v_max=np.full(7, 1e3))], np.zeros(7), DT,
                            row_limits=rows, workspace=ws)
         sols = [solve_problem(problem, s).copy() for s in SUPPORTED_SOLVERS]
         for v in sols:
@@ -276,8 +278,9 @@ def test_infeasible_rows_raise(robot, solver):
     dq_prev = np.zeros(7)
     dq_prev[0] = 2.0
     tasks = make_tasks(kin, kin.position, kin.rotation, np.zeros(3), np.zeros(3))
-    problem = build_qp(kin, tasks, [VelocityLimit(lim.v_max), AccelerationLimit(lim.a_max)],
-                       dq_prev, DT, row_limits=[CartesianVelocityLimit(0.05)])
+    problem = build_qp(kin, tasks, [VelocityLimit(v_max=lim.v_max),
+                                    AccelerationLimit(a_max=lim.a_max)],
+                       dq_prev, DT, row_limits=[CartesianVelocityLimit(v_max=0.05)])
     with pytest.raises(QPInfeasibleError):
         solve_problem(problem, solver)
 
@@ -389,8 +392,8 @@ def test_unconstrained_solution_is_refused_when_a_bound_is_active(robot):
 
 def test_unconstrained_solution_checks_the_rows(robot):
     rng = np.random.default_rng(4)
-    rows = [CartesianVelocityLimit(robot.limits.cartesian_v_max)]
-    wide = [VelocityLimit(np.full(7, 1e3))]
+    rows = [CartesianVelocityLimit(v_max=robot.limits.cartesian_v_max)]
+    wide = [VelocityLimit(v_max=np.full(7, 1e3))]
     ws = QPWorkspace(7, 6)
     for speed, active in ((0.3, False), (3.0, True)):
         kin, tp, tR, v_ref, w_ref = tracking_state(robot, rng, speed)
