@@ -1,71 +1,135 @@
-"""Braking the joints to rest after a fault: :class:`JointBrake` (ruckig's velocity interface)."""
+"""Braking the joints to rest after a fault: :class:`JointBrake`.
+
+Safe by construction (docs/design.md, "Executor: brake"):
+
+- the stop is planned once, when the fault is detected, from the state the controller knows
+  (the estimate and the last commanded acceleration): ruckig's velocity interface to zero
+  velocity and acceleration, each joint on its own (no synchronization, so each stops in its
+  shortest distance), within a fraction :data:`BRAKE_FRACTION` of the acceleration and jerk
+  limits, which leaves the feedback that keeps the arm on it room within the limits;
+- if some joint would then stop beyond a position limit, it is planned again at the full limits
+  (the watchdog's stop check, :class:`executor.faults.Watchdog`, guarantees that this one stops
+  inside from every state it lets through);
+- its position reference is clamped to the position limits, its velocity never grows in
+  magnitude beyond what the start state's acceleration forces under the jerk limit;
+- whatever the feedback asks for on top, the commanded acceleration passes through
+  :class:`executor.joint_control.JointTorqueControl`'s acceleration, jerk and velocity limits,
+  and the torque is clipped to its limits.
+"""
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 import ruckig
 
 from executor.errors import ShapingError
 
+#: Fraction of the acceleration and jerk limits the planned stop uses (the rest is headroom for
+#: the feedback that tracks it).
+BRAKE_FRACTION = 0.8
+
 
 class JointBrake:
-    """Bring the joints to rest within their acceleration and jerk limits (ruckig, online).
-
-    Ruckig's velocity interface with a zero target velocity is the time-optimal jerk-limited
-    stop; one update per control tick yields the joint reference to track while braking.
+    """Bring the joints to rest within their limits (ruckig, offline, one plan per stop).
 
     Parameters
     ----------
+    q_min, q_max : numpy.ndarray, shape (n_joints,)
+        Position limits (rad).
     a_max, j_max : numpy.ndarray, shape (n_joints,)
         Joint acceleration (rad/s^2) and jerk (rad/s^3) limits.
     dt : float
         Control period (s).
+
+    Attributes
+    ----------
+    duration : float
+        Length of the planned stop (s).
+    fraction : float
+        Fraction of the limits the planned stop uses (:data:`BRAKE_FRACTION`, or 1 where that
+        would cross a position limit).
+    done : bool
+        True once the reference has come to rest.
     """
 
-    def __init__(self, a_max: np.ndarray, j_max: np.ndarray, dt: float) -> None:
+    def __init__(self, q_min: np.ndarray, q_max: np.ndarray, a_max: np.ndarray,
+                 j_max: np.ndarray, dt: float) -> None:
         n = int(np.size(a_max))
-        self.a_max = np.asarray(a_max, float)
-        self._otg = ruckig.Ruckig(n, dt)
+        self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)
+        self.a_max, self.j_max = np.asarray(a_max, float), np.asarray(j_max, float)
+        self.dt = float(dt)
+        self._otg = ruckig.Ruckig(n)
         self._inp = ruckig.InputParameter(n)
-        self._out = ruckig.OutputParameter(n)
         self._inp.control_interface = ruckig.ControlInterface.Velocity
+        self._inp.synchronization = ruckig.Synchronization.No
         self._inp.max_velocity = [np.inf] * n
-        self._inp.max_acceleration = self.a_max.tolist()
-        self._inp.max_jerk = np.asarray(j_max, float).tolist()
         self._inp.target_velocity = [0.0] * n
         self._inp.target_acceleration = [0.0] * n
-        self.done = False
+        self._traj = ruckig.Trajectory(n)
+        self._q: list[list[float]] = []
+        self._dq: list[list[float]] = []
+        self._k = 0
+        self.duration = 0.0
+        self.fraction = BRAKE_FRACTION
+        self.done = True
 
-    def start(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> None:
-        """Start braking from joint state ``q`` (rad), ``dq`` (rad/s), ``ddq`` (rad/s^2).
+    def start(self, q: Sequence[float], dq: Sequence[float], ddq: Sequence[float]) -> None:
+        """Plan the stop from joint state ``q`` (rad), ``dq`` (rad/s), ``ddq`` (rad/s^2).
 
-        The acceleration is clipped to the limits: ruckig needs a state it can act from, and
-        an over-limit measured acceleration is a transient it cannot be asked to keep.
-        """
-        self._inp.current_position = np.asarray(q, float).tolist()
-        self._inp.current_velocity = np.asarray(dq, float).tolist()
-        self._inp.current_acceleration = np.clip(ddq, -self.a_max, self.a_max).tolist()
-        self._otg.reset()
-        self.done = False
-
-    def step(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The braking reference one period later: ``(q, dq, ddq)``, each ``(n_joints,)``.
+        ``ddq`` is clipped to the acceleration limits first (a command never exceeds them).
+        The stop is kept as its velocities at every tick and the positions they integrate to
+        the way the plant integrates (``q[k+1] = q[k] + dq[k+1] dt``, semi-implicit Euler), so
+        that an arm following it exactly has no position error to correct.
 
         Raises
         ------
         ShapingError
-            If ruckig rejects the state.
+            If ruckig rejects the state (non-finite values).
         """
+        inp = self._inp
+        q0 = np.asarray(q, float)
+        inp.current_position = q0.tolist()
+        inp.current_velocity = [float(x) for x in dq]
+        inp.current_acceleration = np.clip(np.asarray(ddq, float), -self.a_max,
+                                           self.a_max).tolist()
+        for fraction in (BRAKE_FRACTION, 1.0):
+            self._plan(fraction)
+            n = int(np.ceil(self._traj.duration / self.dt)) + 2
+            velocity = np.array([self._traj.at_time(k * self.dt)[1] for k in range(n)])
+            velocity[-1] = 0.0
+            position = q0 + self.dt * np.cumsum(np.vstack([np.zeros_like(q0), velocity[1:]]),
+                                                axis=0)
+            if np.all(position >= self.q_min) and np.all(position <= self.q_max):
+                break
+        self.fraction = fraction
+        self.duration = self._traj.duration
+        self._q = np.clip(position, self.q_min, self.q_max).tolist()
+        self._dq = velocity.tolist()
+        self._k = -1
+        self.done = False
+
+    def _plan(self, fraction: float) -> None:
+        self._inp.max_acceleration = (fraction * self.a_max).tolist()
+        self._inp.max_jerk = (fraction * self.j_max).tolist()
         try:
-            result = self._otg.update(self._inp, self._out)
+            self._otg.calculate(self._inp, self._traj)
         except ruckig.RuckigError as exc:
             raise ShapingError(f"ruckig could not plan the joint stop: {exc}") from exc
-        out = self._out
-        state = (np.array(out.new_position), np.array(out.new_velocity),
-                 np.array(out.new_acceleration))
-        out.pass_to_input(self._inp)
-        self.done = result == ruckig.Result.Finished
-        return state
+
+    def step(self) -> tuple[list[float], list[float], list[float]]:
+        """The stop's next tick: ``(q, dq, dq_next)`` as lists of ``n_joints`` floats.
+
+        The first call after :meth:`start` gives the start state, each further one the state a
+        period later, then rest. ``q`` (rad, clamped to the position limits) and ``dq`` (rad/s)
+        are the reference at the tick, ``dq_next`` (rad/s) the velocity a period after it: the
+        computed torque's feedforward acceleration is ``(dq_next - dq) / dt``.
+        """
+        last = len(self._q) - 1
+        self._k = k = min(self._k + 1, last)
+        self.done = k >= last - 1
+        return self._q[k], self._dq[k], self._dq[min(k + 1, last)]
 
 
-__all__ = ["JointBrake"]
+__all__ = ["BRAKE_FRACTION", "JointBrake"]

@@ -1,7 +1,8 @@
-"""Executing a Cartesian plan on the simulated Panda: plan -> shape -> QP -> step -> record.
+"""The control loop as named steps: reference -> QP -> computed torque -> step -> record -> faults.
 
-:func:`execute` is the entry point (a Python API for batch use, no files unless ``out_dir``);
-:func:`run_control_loop` is the loop itself. One run has four phases:
+:func:`run_control_loop` reads top to bottom, one concept per line; each step is a method of
+:class:`ControlLoop` and the state carried from tick to tick is one :class:`TickState`. One run
+has four phases:
 
 ``settle``
     The arm is placed at the IK solution of the plan's first point and held there under
@@ -9,47 +10,43 @@
 ``track``
     Every tick: the shaper advances the Cartesian reference (ruckig), the differential-IK QP
     turns it into a joint velocity command, computed torque tracks the resulting joint
-    reference, the simulator steps, the tick is recorded.
+    reference within the joint limits, the plant steps, the tick is recorded, the new state is
+    estimated and checked.
 ``finish``
     After the plan's last point the shaped reference comes to rest there, then is held briefly.
 ``stop``
-    On a fault the Cartesian chain is abandoned and the joints are braked to rest within their
-    acceleration and jerk limits (ruckig's velocity interface), then held.
+    On a fault (or SIGINT/SIGTERM) the Cartesian chain is abandoned and the joints are braked
+    to rest (:class:`executor.brake.JointBrake`), then held.
 
-Joint control is computed torque, ``τ = RNEA(q, q̇, q̈_ff + Kp (q_ref − q) + Kd (q̇_ref − q̇))``
-clipped to the torque limits. The QP integrates its own command (``q_ref``), so it produces a
-smooth joint reference regardless of the tracking error; the executed motion and its tracking
-error are then what the dynamics and the torque limits allow.
-
-Cost: a tick does what the next tick or the safety checks need (ruckig, the QP, RNEA, one
-simulator step and readout, the TCP position for the watchdog) and records its measured values
-as one row; what is only logged (time, plan reference, tracking error, the TCP's velocity,
-acceleration and orientation) is computed from the recorded rows after the run, inside the
-loop's timing. The QP works at its own joint reference ``q_ref``, the recording and torques at
-the measured ``q``, so the two share no kinematics.
+The QP works at its own joint reference ``q_ref`` (it integrates its command), so it produces a
+smooth joint reference whatever the tracking error or the measurement noise; computed torque
+(:class:`executor.joint_control.JointTorqueControl`) closes the loop on the state the controller
+knows (:mod:`executor.sensing`). Vectors of 3 and 7 are carried as lists of Python floats: at
+that size the numpy calls of an expression cost more than its arithmetic, and element by element
+these are the same IEEE operations. Arrays are made only where Pinocchio and the QP take them.
+What is only logged (time, plan reference, executed accelerations and TCP motion, tracking
+error) is computed from the recorded rows, a chunk at a time (:mod:`executor.record`).
 """
 
 from __future__ import annotations
 
-import logging
 import math
 import time
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, field
 
 import numpy as np
 import pinocchio as pin
 
 from controllers.diffik import DiffIKController
 from controllers.errors import ControllerError
-from controllers.panda import PandaModel
-from controllers.settings import IKSettings
-from executor.brake import JointBrake
-from executor.errors import PlanError, SettingsError, ShapingError, SimulationError
-from executor.faults import Fault, Watchdog, as_fault
-from executor.plan import Plan, SampledPlan
-from executor.prepare import RunSetup, prepare_run
-from executor.record import complete_record
+from executor.brake import BRAKE_FRACTION, JointBrake
+from executor.errors import ShapingError, SimulationError
+from executor.faults import CollisionGuard, Fault, Watchdog, as_fault
+from executor.interrupt import Interrupt
+from executor.joint_control import JointTorqueControl
+from executor.plant import Plant
+from executor.prepare import HOLD_S, RunSetup
+from executor.record import complete_rows
 from executor.runlog import (
     FINISH,
     QP_FAILED,
@@ -59,322 +56,310 @@ from executor.runlog import (
     SETTLE,
     STOP,
     TRACK,
-    RunLog,
+    LogParts,
     RunRecorder,
-    finish_run_folder,
-    start_run_folder,
-    write_json,
 )
+from executor.sensing import StateEstimator
 from executor.settings import ExecutorSettings
 from executor.shaping import CartesianShaper
-from executor.sim import PandaSim
-from executor.summary import summarize
 
-logger = logging.getLogger(__name__)
+#: Completed rows are written to the run folder's ``log.parts/`` every this many ticks.
+CHUNK_TICKS = 4096
+_ZERO3 = (0.0, 0.0, 0.0)
+_QP_STATUS = {"qp_infeasible": QP_INFEASIBLE, "qp_error": QP_FAILED}
+_array = np.array
+_forward_kinematics, _frame_placement = pin.forwardKinematics, pin.updateFramePlacement
 
-# Time the final pose is held after coming to rest, at the end of finish and of stop (s).
-_HOLD_S = 0.1
 
-
-@dataclass
-class ExecutionResult:
-    """The outcome of one execution.
+@dataclass(slots=True)
+class TickState:
+    """What the loop carries from one tick to the next (7-vectors as lists of floats).
 
     Attributes
     ----------
-    summary : dict
-        The metrics of ``summary.json`` (status, tracking, MSA, limits, timing).
-    log : RunLog
-        The per-tick arrays (``log["tcp_pos"]`` (n, 3), ...; ``log.to_frame()``).
-    plan : Plan
-        The plan as given.
-    reference : SampledPlan or None
-        The time-scaled reference on the control grid (None if the run never started).
-    out_dir : pathlib.Path or None
-        The run folder, if one was written.
+    i : int
+        Control tick; ``k = i - n_settle`` is the reference tick (negative while settling).
+    phase : int
+        One of the codes of :data:`executor.runlog.PHASES`.
+    q, dq : list of float
+        The joint state the controller knows (rad, rad/s): the estimate.
+    q_true, dq_true : list of float
+        The plant's joint state (rad, rad/s): what the arm does.
+    q_ref, dq_ref : list of float
+        The joint reference at this tick (rad, rad/s).
+    u : list of float
+        The acceleration commanded at the last tick (rad/s^2).
+    shaped : tuple of list of float
+        Shaped TCP position, velocity, acceleration at this tick (m, m/s, m/s^2).
+    fault : Fault or None
+        What stopped the arm.
     """
 
-    summary: dict
-    log: RunLog
-    plan: Plan
-    reference: SampledPlan | None
-    out_dir: Path | None = None
-
-    @property
-    def status(self) -> str:
-        """"ok" or the fault's name (one of :data:`executor.faults.FAULTS`)."""
-        return self.summary["status"]
-
-    @property
-    def ok(self) -> bool:
-        """True if the plan was executed to its end without a fault."""
-        return self.status == "ok"
-
-def execute(plan: Plan, settings: ExecutorSettings | None = None,
-            out_dir: str | Path | None = None, *, robot: PandaModel | None = None
-            ) -> ExecutionResult:
-    """Execute a Cartesian plan on the simulated Panda and measure how it went.
-
-    Parameters
-    ----------
-    plan : Plan
-        TCP positions (and optionally orientations) over time, in the base frame.
-    settings : ExecutorSettings, optional
-        Defaults: 1 kHz, DAQP, headless, seed 0.
-    out_dir : str or pathlib.Path, optional
-        Run folder to write (``log.parquet``, ``summary.json``, ``plan.csv``, plots); None
-        writes nothing, for batches of rollouts.
-    robot : PandaModel, optional
-        A model to reuse across calls (loading one takes tens of ms).
-
-    Returns
-    -------
-    ExecutionResult
-        ``status`` is "ok" or the fault that stopped the arm; faults are results, not
-        exceptions.
-
-    Raises
-    ------
-    PlanError
-        If ``plan`` is not a :class:`Plan`.
-    SettingsError
-        On invalid settings.
-    SimulationError
-        If the simulator cannot be set up.
-    """
-    if not isinstance(plan, Plan):
-        raise PlanError(f"execute() needs an executor.plan.Plan, got {type(plan).__name__}; "
-                        "build one with Plan(t, position) or load_plan(path)")
-    settings = ExecutorSettings() if settings is None else settings
-    if not isinstance(settings, ExecutorSettings):
-        raise SettingsError(f"settings must be ExecutorSettings, got {type(settings).__name__}")
-    robot = PandaModel() if robot is None else robot
-    try:
-        ik_settings = IKSettings(solver=settings.solver, dt=1.0 / settings.rate_hz,
-                                 **settings.ik)
-    except ControllerError as exc:
-        raise SettingsError(f"invalid controller settings: {exc}") from exc
-    out = (None if out_dir is None
-           else start_run_folder(out_dir, plan, settings.as_dict()))
-    recorder = RunRecorder(0)
-    try:
-        try:
-            setup = prepare_run(plan, settings, robot)
-        except Fault as fault:
-            # The plan's first point is out of reach: the arm is never moved.
-            return _conclude(plan, settings, None, recorder.log(), fault, {}, out)
-        if setup.unreachable_at_s is not None:
-            logger.warning("%s: IK finds no configuration from t = %.3f s of the plan on; "
-                           "the run will stop there", plan.source, setup.unreachable_at_s)
-        if setup.scaling.factor > 1.0:
-            logger.warning("%s: %s", plan.source, setup.scaling.describe())
-        recorder = RunRecorder(_capacity(setup.reference.n_steps, settings))
-        with PandaSim(robot.urdf_path, robot.joint_names, settings.rate_hz, settings.gui,
-                      settings.scene, settings.measurement_noise_std,
-                      np.random.default_rng(settings.seed)) as sim:
-            controller = DiffIKController(robot, ik_settings)
-            shaper = CartesianShaper(setup.reference, setup.cartesian,
-                                     settings.junction_fraction)
-            fault, timing = run_control_loop(setup, sim, controller, shaper, recorder,
-                                             settings)
-        return _conclude(plan, settings, setup, recorder.log(), fault,
-                         {**timing, "shaper_limited_ticks": shaper.n_limited,
-                          "shaper_junctions": shaper.n_junctions}, out)
-    except BaseException as exc:
-        if out is not None:
-            _write_crashed(out, recorder, settings, exc)
-        raise
+    i: int
+    k: int
+    phase: int
+    q: list
+    dq: list
+    q_true: list
+    dq_true: list
+    q_ref: list
+    dq_ref: list
+    u: list
+    shaped: tuple
+    tau_cmd: list = field(default_factory=list)
+    qp_status: int = QP_NOT_RUN
+    qp_us: float = 0.0
+    tick_us: float = 0.0
+    shaping_limited: bool = False
+    command_limited: bool = False
+    fault: Fault | None = None
+    hold_left: int = 0
 
 
-def run_control_loop(setup: RunSetup, sim: PandaSim, controller: DiffIKController,
-                     shaper: CartesianShaper, rec: RunRecorder,
-                     settings: ExecutorSettings) -> tuple[Fault | None, dict]:
-    """The control loop: shape -> QP -> computed torque -> simulator step -> record.
+class LoopEnded(Exception):  # noqa: N818 (control flow, not an error)
+    """Raised by a step after which no tick can follow (a non-finite state, a dead simulator)."""
+
+
+class ControlLoop:
+    """The components of one run and the steps of a tick (see :func:`run_control_loop`).
 
     Parameters
     ----------
     setup : RunSetup
-        Reference, start configuration and limits from :func:`execute`.
-    sim : PandaSim
+        Reference, start configuration and limits.
+    plant : Plant
+    estimator : StateEstimator
     controller : DiffIKController
+        Any of the controllers' classes (the executor runs the fused one).
     shaper : CartesianShaper
-    rec : RunRecorder
-        Filled one row per tick; ``rec.n`` is the number of ticks on return.
+    recorder : RunRecorder
     settings : ExecutorSettings
+    interrupt : Interrupt, optional
+        Checked at the end of every tick.
+    parts : LogParts, optional
+        Where completed rows are written during the run.
+    """
+
+    def __init__(self, setup: RunSetup, plant: Plant, estimator: StateEstimator,
+                 controller: DiffIKController, shaper: CartesianShaper, recorder: RunRecorder,
+                 settings: ExecutorSettings, interrupt: Interrupt | None = None,
+                 parts: LogParts | None = None) -> None:
+        robot, lim = setup.robot, setup.robot.limits
+        self.setup, self.plant, self.estimator = setup, plant, estimator
+        self.controller, self.shaper, self.recorder = controller, shaper, recorder
+        self.settings, self.interrupt, self.parts = settings, interrupt, parts
+        self.dt = dt = setup.reference.dt
+        self.joints = JointTorqueControl(robot, settings.kp, settings.kd, dt)
+        self.brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, dt)
+        self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
+        self._model, self._data, self._tcp = robot.model, robot.data, robot.tcp_frame_id
+        self.collisions = (CollisionGuard(lim, dt, BRAKE_FRACTION) if plant.touchable
+                           else None)
+        self._p0 = setup.reference.position[0].tolist()
+        self._n_ref = setup.reference.n_steps
+        self._k_finish_max = self._n_ref + int(round(settings.finish_s / dt))
+        self._n_hold = int(round(HOLD_S / dt))
+        self.fault: Fault | None = None
+        self.wall_s = self.cpu_s = 0.0
+        self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
+        self._t_tick = self._wall0
+
+    # -- the steps of a tick ---------------------------------------------------------------------
+
+    def start(self) -> TickState:
+        """Place the arm at the start configuration, at rest; the state of tick 0."""
+        q0 = self.setup.q_start.tolist()
+        self.plant.reset(q0)
+        self.controller.reset(self.setup.q_start)
+        self.joints.reset()
+        q_true, dq_true = self.plant.state()
+        q, dq = self.estimator.reset(q_true, dq_true)
+        self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
+        return TickState(0, -self.setup.n_settle, SETTLE, q, dq, q_true, dq_true, q0,
+                         [0.0] * len(q0), self.joints.u, (self._p0, _ZERO3, _ZERO3),
+                         hold_left=self._n_hold)
+
+    def phase(self, state: TickState, i: int) -> None:
+        """Settle until the plan's t = 0, track until its end, then finish (stop is sticky)."""
+        state.i, state.k = i, i - self.setup.n_settle
+        if state.phase == SETTLE and state.k >= 0:
+            state.phase = TRACK
+        if state.phase == TRACK and state.k >= self._n_ref:
+            state.phase = FINISH
+
+    def reference(self, state: TickState) -> tuple:
+        """The shaped TCP target of the next tick: ``(position, velocity, acceleration)``.
+
+        Held while settling and braking; ruckig's next state while tracking and finishing.
+        """
+        self._t_tick = time.perf_counter()
+        state.qp_status, state.qp_us, state.shaping_limited = QP_NOT_RUN, 0.0, False
+        if state.phase == SETTLE:
+            return self._p0, _ZERO3, _ZERO3
+        if state.phase != STOP:
+            try:
+                unreachable = self.setup.unreachable_tick
+                if unreachable is not None and state.k + 1 >= unreachable:
+                    raise Fault("unreachable", f"IK finds no configuration for the plan from "
+                                f"t = {self.setup.unreachable_at_s:.3f} s (plan time) on: "
+                                "stopping where it leaves the workspace", state.i)
+                position, velocity, acceleration, state.shaping_limited = \
+                    self.shaper.advance(state.k + 1)
+                return position, velocity, acceleration
+            except (Fault, ShapingError) as exc:
+                self.stop(state, as_fault(exc, state.i))
+        return state.shaped[0], _ZERO3, _ZERO3
+
+    def joint_reference(self, state: TickState, target: tuple) -> tuple[list, list]:
+        """The joint reference of the next tick ``(q_next, dq_next)``: the QP's, or the brake's.
+
+        The QP's command is held for one period, so the feedforward that lands exactly on the
+        next shaped point is the secant velocity, and the target is this tick's.
+        """
+        if state.phase != STOP:
+            try:
+                kr = min(max(state.k, 0), self._n_ref - 1)
+                rotations, omegas = self.setup.rotations, self.setup.omega
+                inv_dt = 1.0 / self.dt
+                secant = _array([(b - a) * inv_dt
+                                 for a, b in zip(state.shaped[0], target[0], strict=True)])
+                res = self.controller.step(
+                    _array(state.q_ref), _array(state.shaped[0]), secant,
+                    None if rotations is None else rotations[kr],
+                    None if omegas is None or state.phase != TRACK else omegas[kr])
+                state.qp_status, state.qp_us = QP_OK, res.solve_time_us
+                state.tick_us = 1e6 * (time.perf_counter() - self._t_tick)
+                return res.q_next.tolist(), res.dq.tolist()
+            except (ControllerError, ShapingError) as exc:
+                fault = as_fault(exc, state.i)
+                state.qp_status = _QP_STATUS.get(fault.kind, QP_NOT_RUN)
+                self.stop(state, fault)
+        # Braking: the reference comes from the planned stop, this tick's included.
+        state.q_ref, state.dq_ref, dq_next = self.brake.step()
+        state.tick_us = 1e6 * (time.perf_counter() - self._t_tick)
+        return state.q_ref, dq_next
+
+    def computed_torque(self, state: TickState, command: tuple[list, list]) -> list[float]:
+        """``tau = RNEA(q, dq, u)`` for the acceleration ``u`` within the joint limits (clipped)."""
+        state.u, state.tau_cmd, tau, state.command_limited = self.joints.command(
+            state.q, state.dq, state.q_ref, state.dq_ref, command[1])
+        return tau
+
+    def step(self, state: TickState, tau: list[float]) -> list[float]:
+        """One plant step; the torques that acted."""
+        try:
+            return self.plant.step(tau)
+        except SimulationError as exc:
+            self.fault = Fault("simulation_error", str(exc), state.i)
+            self.recorder.final_dq = state.dq_true
+            raise LoopEnded from exc
+
+    def record(self, state: TickState, target: tuple, command: tuple[list, list],
+               applied: list[float]) -> None:
+        """One row: the tick's state, reference and commands (derived fields come later)."""
+        rec, i = self.recorder, state.i
+        pos, vel, acc = state.shaped
+        rec.write_tick(i, [*pos, *vel, *acc, *state.q_true, *state.dq_true, *state.q,
+                           *state.dq, *state.q_ref, *command[1], *state.u, *state.tau_cmd,
+                           *applied, state.qp_us, state.tick_us])
+        rec.phase[i], rec.qp_status[i] = state.phase, state.qp_status
+        rec.shaping_limited[i], rec.command_limited[i] = (state.shaping_limited,
+                                                          state.command_limited)
+        rec.n = i + 1
+        if self.parts is not None and rec.n - rec.n_completed > CHUNK_TICKS:
+            start = rec.n_completed
+            complete_rows(rec, self.setup, self.setup.n_settle, rec.n - 1)
+            self.parts.write(rec.log(start, rec.n_completed))
+
+    def sense(self, state: TickState) -> None:
+        """The plant's new state and the controller's estimate of it."""
+        q_true, dq_true = self.plant.state()
+        if not math.isfinite(sum(q_true) + sum(dq_true)):  # one test for any NaN/inf
+            # Nothing can be braked from a non-finite state; the log ends before it.
+            self.fault = Fault("nan", f"non-finite joint state after tick {state.i}", state.i)
+            self.recorder.n, self.recorder.final_dq = state.i, state.dq_true
+            raise LoopEnded
+        state.q_true, state.dq_true = q_true, dq_true
+        state.q, state.dq = self.estimator.observe(q_true, dq_true, state.u)
+
+    def faults(self, state: TickState, target: tuple) -> None:
+        """Stop the arm on what the new state shows: watchdog, contacts, a signal."""
+        if state.phase == STOP:
+            return
+        _forward_kinematics(self._model, self._data, _array(state.q))
+        tcp = _frame_placement(self._model, self._data, self._tcp).translation.tolist()
+        detected = self.watchdog.check(tcp, target[0], state.q, state.dq)
+        if detected is None and self.collisions is not None:
+            detected = self.collisions.check(self.plant, state.dq)
+        if detected is not None:
+            self.stop(state, Fault(detected[0], detected[1], state.i, detected[2]))
+        elif self.interrupt is not None and self.interrupt.requested:
+            self.stop(state, Fault("interrupted", f"{self.interrupt.signal_name} received: "
+                                   "braking to rest", state.i))
+
+    def advance(self, state: TickState, target: tuple, command: tuple[list, list]) -> None:
+        """The next tick's shaped reference and joint reference."""
+        state.shaped = target
+        if state.phase != STOP:
+            state.q_ref, state.dq_ref = command
+
+    def finished(self, state: TickState) -> bool:
+        """Whether the run is over: at rest after finishing or braking, and held briefly."""
+        if self.settings.gui:
+            time.sleep(max(0.0, self._wall0 + (state.i + 1) * self.dt - time.perf_counter()))
+        if ((state.phase == STOP and self.brake.done)
+                or (state.phase == FINISH and (self.shaper.at_rest
+                                               or state.k >= self._k_finish_max))):
+            state.hold_left -= 1
+            return state.hold_left <= 0
+        return False
+
+    # -- around the steps ------------------------------------------------------------------------
+
+    def stop(self, state: TickState, fault: Fault) -> None:
+        """Abandon the Cartesian chain: brake from the known state and the last command."""
+        self.fault, state.fault, state.phase = fault, fault, STOP
+        self.brake.start(state.q, state.dq, state.u)
+
+    def close(self, state: TickState | None) -> None:
+        """Complete the record (also after a crash, so that its partial log is consistent) and
+        take the loop's time: the record's completion is part of its cost."""
+        rec = self.recorder
+        if rec.final_dq is None and state is not None:
+            rec.final_dq = state.dq_true
+        complete_rows(rec, self.setup, self.setup.n_settle, rec.n)
+        self.wall_s = time.perf_counter() - self._wall0
+        self.cpu_s = time.process_time() - self._cpu0
+
+
+def run_control_loop(loop: ControlLoop) -> Fault | None:
+    """Run ticks until the plan is executed and the arm at rest, or a fault stopped it.
 
     Returns
     -------
-    fault : Fault or None
+    Fault or None
         What stopped the arm, None if the plan ran to its end.
-    timing : dict
-        ``wall_s`` and ``cpu_s`` (process CPU time) of the loop.
     """
-    robot, ref = setup.robot, setup.reference
-    model, data, tcp = robot.model, robot.data, robot.tcp_frame_id
-    lim = robot.limits
-    dt = ref.dt
-    kp, kd = float(settings.kp), float(settings.kd)
-    n_settle = int(round(settings.settle_s / dt))
-    n_ref = ref.n_steps
-    n_hold = int(round(_HOLD_S / dt))
-    brake = JointBrake(lim.a_max, lim.j_max, dt)
-    watchdog = Watchdog(lim, settings.max_tracking_error_m)
-    # Arithmetic on 3- and 7-vectors is done on lists of Python floats (suffix _l): at that
-    # size the numpy calls of an expression cost more than its arithmetic looped over the
-    # elements (twice as much for the computed torque's), and element by element these are
-    # the same IEEE operations as the array expressions. Arrays are made only where Pinocchio
-    # and the controller take them.
-    tau_lo, tau_hi = (-lim.tau_max).tolist(), lim.tau_max.tolist()
-    zero3 = [0.0, 0.0, 0.0]
-    rotations, omegas, unreachable_tick = setup.rotations, setup.omega, setup.unreachable_tick
-
-    sim.reset(setup.q_start)
-    controller.reset(setup.q_start)
-    q, dq = sim.read()
-    q_l, dq_l = q.tolist(), dq.tolist()
-    q_ref = setup.q_start.copy()  # joint reference at this tick (array: the QP's input)
-    q_ref_l, dq_ref_l = q_ref.tolist(), [0.0] * robot.nq
-    ddq_prev = [0.0] * robot.nq
-    p0 = ref.position[0].tolist()
-    shaped_l, shaped_vel_l, shaped_acc_l = p0, zero3, zero3  # shaped TCP state at this tick
-    shaped = np.array(shaped_l)
-    phase, fault, hold_left = SETTLE, None, n_hold
-    k_finish_max = n_ref + int(round(settings.finish_s / dt))
-    wall0, cpu0 = time.perf_counter(), time.process_time()
+    state = None
     try:
-        for i in range(rec.capacity):
-            k = i - n_settle  # reference tick (negative while settling)
-            if phase == SETTLE and k >= 0:
-                phase = TRACK
-            if phase == TRACK and k >= n_ref:
-                phase = FINISH
-            kr = min(max(k, 0), n_ref - 1)
-            t_tick = time.perf_counter()
-            qp_status, qp_us, limited = QP_NOT_RUN, 0.0, False
-
-            # 1. shape the Cartesian reference for the next tick, 2. solve the QP for it.
-            if phase != STOP:
-                try:
-                    if phase == SETTLE:
-                        nxt_l, nxt_vel_l, nxt_acc_l = p0, zero3, zero3
-                    elif unreachable_tick is not None and k + 1 >= unreachable_tick:
-                        raise Fault("unreachable", f"IK finds no configuration for the plan from "
-                                     f"t = {setup.unreachable_at_s:.3f} s (plan time) on: stopping "
-                                     "where it leaves the workspace", i)
-                    else:
-                        nxt_l, nxt_vel_l, nxt_acc_l, limited = shaper.advance(k + 1)
-                    # The command is held for one period, so the feedforward that lands exactly on
-                    # the next shaped point is the secant velocity, and the target is this tick's.
-                    secant = np.array([(b - a) / dt
-                                       for a, b in zip(shaped_l, nxt_l, strict=True)])
-                    rotation = None if rotations is None else rotations[kr]
-                    omega = None if omegas is None or phase != TRACK else omegas[kr]
-                    res = controller.step(q_ref, shaped, secant, rotation, omega)
-                    qp_status, qp_us = QP_OK, res.solve_time_us
-                    q_next, dq_next = res.q_next, res.dq
-                except (Fault, ShapingError, ControllerError) as exc:
-                    fault = as_fault(exc, i)
-                    qp_status = {"qp_infeasible": QP_INFEASIBLE, "qp_error": QP_FAILED}.get(
-                        fault.kind, QP_NOT_RUN)
-                    phase = STOP
-                    # Brake from where the arm is, not from where the reference wanted it.
-                    brake.start(q, dq, ddq_prev)
-                    q_ref_l, dq_ref_l = q_l, dq_l
-            if phase == STOP:
-                nxt_l, nxt_vel_l, nxt_acc_l = shaped_l, zero3, zero3
-                q_next, dq_next, _ = brake.step()
-            tick_us = 1e6 * (time.perf_counter() - t_tick)
-            dq_next_l = dq_next.tolist()
-
-            # 3. computed torque on the joint reference, 4. one simulator step.
-            ddq_des = np.array([(a - b) / dt + kp * (c - e) + kd * (b - f) for a, b, c, e, f
-                                in zip(dq_next_l, dq_ref_l, q_ref_l, q_l, dq_l, strict=True)])
-            tau_cmd_l = pin.rnea(model, data, q, dq, ddq_des).tolist()
-            # Clipped as np.minimum(np.maximum(x, lo), hi) does, NaN included (it fails both
-            # tests and stays NaN); comparisons, not min()/max() calls, at a third of the cost.
-            tau_l = [lo if x < lo else hi if x > hi else x
-                     for x, lo, hi in zip(tau_cmd_l, tau_lo, tau_hi, strict=True)]
-            try:
-                sim.step(tau_l)
-            except SimulationError as exc:
-                fault = Fault("simulation_error", str(exc), i)
+        state = loop.start()
+        for i in range(loop.recorder.capacity):
+            loop.phase(state, i)                          # settle, track, finish or stop
+            target = loop.reference(state)                # the shaped TCP target (ruckig)
+            command = loop.joint_reference(state, target)  # the QP's joint reference (or brake)
+            tau = loop.computed_torque(state, command)    # within the joint limits
+            applied = loop.step(state, tau)               # one plant step
+            loop.record(state, target, command, applied)  # one log row
+            loop.sense(state)                             # the new state, as estimated
+            loop.faults(state, target)                    # watchdog, contacts, signals
+            loop.advance(state, target, command)
+            if loop.finished(state):
                 break
-            q_new, dq_new = sim.read()
-            q_new_l, dq_new_l = q_new.tolist(), dq_new.tolist()
-            ddq_l = [(b - a) / dt for a, b in zip(dq_l, dq_new_l, strict=True)]
-
-            # 5. record the tick (state at the tick, the acceleration that followed it) as one
-            # row. Only the TCP position is needed now (by the watchdog); its velocity,
-            # acceleration and orientation are only logged, and computed after the run.
-            pin.forwardKinematics(model, data, q)
-            tcp_l = pin.updateFramePlacement(model, data, tcp).translation.tolist()
-            rec.write_tick(i, [*shaped_l, *shaped_vel_l, *shaped_acc_l, *tcp_l, *q_l, *dq_l,
-                               *ddq_l, *q_ref_l, *dq_next_l, *tau_cmd_l, *tau_l, qp_us, tick_us])
-            rec.phase[i], rec.qp_status[i], rec.shaping_limited[i] = phase, qp_status, limited
-            rec.n = i + 1
-
-            # 6. faults seen in the new state, and the end of the run.
-            if not math.isfinite(sum(q_new_l) + sum(dq_new_l)):  # one test for any NaN/inf
-                # Nothing can be braked from a non-finite state; keep the log finite.
-                fault, rec.n = Fault("nan", f"non-finite joint state after tick {i}", i), i
-                break
-            if phase != STOP:
-                detected = watchdog.check(tcp_l, shaped_l, q_new_l, dq_new_l)
-                if detected is not None:
-                    fault, phase = Fault(*detected, i), STOP
-                    brake.start(q_new, dq_new, ddq_l)
-                    q_next, dq_next_l = q_new, dq_new_l
-            shaped_l, shaped_vel_l, shaped_acc_l = nxt_l, nxt_vel_l, nxt_acc_l
-            if phase != STOP:
-                shaped = np.array(shaped_l)
-            q, dq, q_l, dq_l, ddq_prev = q_new, dq_new, q_new_l, dq_new_l, ddq_l
-            q_ref, q_ref_l, dq_ref_l = q_next, q_next.tolist(), dq_next_l
-            if ((phase == STOP and brake.done)
-                    or (phase == FINISH and (shaper.at_rest or k >= k_finish_max))):
-                hold_left -= 1
-                if hold_left <= 0:
-                    break
-            if settings.gui:
-                time.sleep(max(0.0, wall0 + (i + 1) * dt - time.perf_counter()))
+    except LoopEnded:
+        pass
     finally:
-        # Also for a crashed run, so that its partial log is consistent.
-        complete_record(rec, setup, n_settle)
-    # The timing includes the record's completion: it is part of the loop's cost.
-    return fault, {"wall_s": time.perf_counter() - wall0, "cpu_s": time.process_time() - cpu0}
+        loop.close(state)
+    return loop.fault
 
 
-def _capacity(n_ref: int, settings: ExecutorSettings) -> int:
-    extra = settings.settle_s + max(settings.finish_s, settings.stop_s) + 2 * _HOLD_S
-    return n_ref + int(np.ceil(extra * settings.rate_hz)) + 2
-
-
-def _conclude(plan: Plan, settings: ExecutorSettings, setup: RunSetup | None, log: RunLog,
-              fault: Fault | None, extra: dict, out: Path | None) -> ExecutionResult:
-    summary = summarize(plan, settings, setup, log, fault, extra)
-    if out is not None:
-        plots = None
-        if settings.plots and setup is not None and len(log) > 0:
-            from executor.plots import write_plots
-
-            def plots(folder: Path) -> None:
-                write_plots(folder, log, summary, setup.robot.limits)
-
-        finish_run_folder(out, log, summary, plots)
-    if fault is not None:
-        logger.warning("%s: stopped on %s: %s", plan.source, fault.kind, fault.message)
-    return ExecutionResult(summary, log, plan, None if setup is None else setup.reference, out)
-
-
-def _write_crashed(out: Path, rec: RunRecorder, settings: ExecutorSettings,
-                   exc: BaseException) -> None:
-    """Leave a crashed run's folder readable and marked incomplete."""
-    try:
-        finish_run_folder(out, rec.log(), {"status": "crashed", "complete": False,
-                                           "message": f"{type(exc).__name__}: {exc}",
-                                           "n_ticks": rec.n, "settings": settings.as_dict()})
-    except Exception:  # the original exception matters more than a failed post-mortem
-        write_json(out / "summary.json", {"status": "crashed", "complete": False,
-                                          "message": f"{type(exc).__name__}: {exc}"})
-
-
-__all__ = ["ExecutionResult", "execute", "run_control_loop"]
+__all__ = ["CHUNK_TICKS", "ControlLoop", "LoopEnded", "TickState", "run_control_loop"]

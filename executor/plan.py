@@ -3,8 +3,8 @@
 A :class:`Plan` is what any planner hands the executor: strictly increasing times (s), TCP
 positions (m) and, optionally, unit quaternions ``(x, y, z, w)``. It loads from arrays, from a CSV
 file with header ``t,x,y,z`` (optionally ``qx,qy,qz,qw``) or from an NPZ archive with ``t``,
-``position`` and optionally ``orientation``. :meth:`Plan.sample` resamples it onto the control
-grid with a C2 interpolant, so the reference has the velocity, acceleration and jerk the shaper
+``position`` and optionally ``orientation``. :class:`executor.reference.PlanCurve` interpolates it
+(C2), so the reference on the control grid has the velocity, acceleration and jerk the shaper
 and the time scaling need.
 """
 
@@ -15,10 +15,9 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy.interpolate import CubicSpline
-from scipy.spatial.transform import Rotation, RotationSpline
 
 from executor.errors import PlanError
+from executor.reference import PlanCurve, SampledPlan
 
 POSITION_COLUMNS = ("t", "x", "y", "z")
 ORIENTATION_COLUMNS = ("qx", "qy", "qz", "qw")
@@ -103,61 +102,12 @@ class Plan:
         return int(self.t.size)
 
     def sample(self, rate_hz: float, time_scale: float = 1.0) -> SampledPlan:
-        """Resample the plan onto a control grid, optionally slowed down.
+        """Resample the plan onto a control grid, optionally slowed down by ``time_scale``.
 
-        Positions use a not-a-knot cubic spline (C2, exact for cubic polynomials), whose
-        derivatives give the velocity, acceleration and jerk; orientations use scipy's
-        :class:`~scipy.spatial.transform.RotationSpline` (C2 in the rotation vector) rather than
-        piecewise Slerp, whose angular velocity would jump at every plan point. Slowing down by
-        ``time_scale = s`` maps plan time ``tau`` to execution time ``s * tau``: velocities scale
-        by ``1/s``, accelerations by ``1/s**2`` and jerks by ``1/s**3``.
-
-        Parameters
-        ----------
-        rate_hz : float
-            Control rate (Hz); the grid step is ``1 / rate_hz`` s.
-        time_scale : float
-            Slow-down factor ``s >= 1`` (1 executes the plan at its own timing).
-
-        Returns
-        -------
-        SampledPlan
-            The reference on ``t = 0, dt, 2 dt, ...``; the last sample is the plan's last point.
-
-        Raises
-        ------
-        PlanError
-            If ``rate_hz`` or ``time_scale`` is not a finite number in range.
+        ``PlanCurve(plan).sample(rate_hz, time_scale)``: see
+        :meth:`executor.reference.PlanCurve.sample`.
         """
-        if not (np.isfinite(rate_hz) and rate_hz > 0):
-            raise PlanError(f"{self.source}: rate_hz must be a positive number, got {rate_hz}")
-        if not (np.isfinite(time_scale) and time_scale >= 1.0):
-            raise PlanError(f"{self.source}: time_scale must be >= 1, got {time_scale}")
-        dt = 1.0 / rate_hz
-        total = time_scale * self.duration
-        n_steps = int(np.ceil(total / dt - 1e-9)) + 1
-        t = np.arange(n_steps) * dt
-        tau = self.t[0] + np.minimum(t, total) / time_scale
-        spline = CubicSpline(self.t, self.position, axis=0)
-        s = time_scale
-        orientation = angular_velocity = None
-        if self.orientation is not None:
-            rot_spline = RotationSpline(self.t, Rotation.from_quat(self.orientation))
-            rotations = rot_spline(tau)
-            orientation = rotations.as_quat()
-            # RotationSpline's rates are body-frame (R^T dR/dt); the controller wants base frame.
-            angular_velocity = rotations.apply(rot_spline(tau, 1)) / s
-        return SampledPlan(
-            t=t,
-            position=spline(tau),
-            velocity=spline(tau, 1) / s,
-            acceleration=spline(tau, 2) / s**2,
-            jerk=spline(tau, 3) / s**3,
-            orientation=orientation,
-            angular_velocity=angular_velocity,
-            dt=dt,
-            time_scale=float(time_scale),
-        )
+        return PlanCurve(self).sample(rate_hz, time_scale)
 
     def to_csv(self, path: str | Path) -> None:
         """Write the plan as CSV with header ``t,x,y,z`` (plus ``qx,qy,qz,qw`` if oriented).
@@ -187,42 +137,6 @@ class Plan:
             arrays["orientation"] = self.orientation
         with open(path, "wb") as fh:
             np.savez(fh, **arrays)
-
-
-@dataclass(frozen=True, eq=False)
-class SampledPlan:
-    """A plan resampled onto the control grid: the reference the executor tracks.
-
-    Attributes
-    ----------
-    t : numpy.ndarray, shape (n_steps,)
-        Execution times ``0, dt, 2 dt, ...`` (s).
-    position, velocity, acceleration, jerk : numpy.ndarray, shape (n_steps, 3)
-        TCP reference (m, m/s, m/s^2, m/s^3), already slowed down by :attr:`time_scale`.
-    orientation : numpy.ndarray, shape (n_steps, 4) or None
-        Unit quaternions ``(x, y, z, w)``.
-    angular_velocity : numpy.ndarray, shape (n_steps, 3) or None
-        Angular velocity in the base frame (rad/s).
-    dt : float
-        Grid step (s).
-    time_scale : float
-        Slow-down factor applied (executed / planned duration).
-    """
-
-    t: np.ndarray
-    position: np.ndarray
-    velocity: np.ndarray
-    acceleration: np.ndarray
-    jerk: np.ndarray
-    orientation: np.ndarray | None
-    angular_velocity: np.ndarray | None
-    dt: float
-    time_scale: float
-
-    @property
-    def n_steps(self) -> int:
-        """Number of control ticks."""
-        return int(self.t.size)
 
 
 def circle_plan(center: tuple[float, float, float] = (0.45, 0.0, 0.45), radius: float = 0.05,
@@ -388,3 +302,7 @@ def _check_finite(values: np.ndarray, name: str, where: str) -> None:
         row = int(np.argwhere(bad)[0][0])
         raise PlanError(f"{where}: {name} row {row} is {values[row].tolist()}; NaN and "
                         "infinity are not allowed")
+
+
+__all__ = ["ORIENTATION_COLUMNS", "POSITION_COLUMNS", "Plan", "SampledPlan", "circle_plan",
+           "load_plan"]

@@ -1,4 +1,9 @@
-"""Completing a run's record after the loop: the fields that follow from the recorded ticks."""
+"""Completing a run's record: the fields that follow from the recorded ticks.
+
+The loop records what it measured and commanded (:data:`executor.runlog.TICK_FIELDS`); the rest
+is computed here for a range of rows, during the run (a chunk at a time, so that the parts
+written to disk are complete) and at its end.
+"""
 
 from __future__ import annotations
 
@@ -10,46 +15,61 @@ from executor.prepare import RunSetup
 from executor.runlog import TRACK, RunRecorder
 
 
-def complete_record(rec: RunRecorder, setup: RunSetup, n_settle: int) -> None:
-    """Fill the fields that follow from the recorded ticks, after the run.
+def complete_rows(rec: RunRecorder, setup: RunSetup, n_settle: int, stop: int) -> None:
+    """Fill the derived fields of rows ``rec.n_completed:stop`` and advance ``n_completed``.
 
     Time; the plan reference (each tick's reference tick, its velocity and acceleration while
-    tracking); the tracking error; the executed TCP velocity ``J q'``, acceleration
-    ``J q'' + J' q'`` and orientation from the recorded ``q``, ``q'``, ``q''``; the
-    orientation's quaternion and angle to the target. The kinematics take one Pinocchio pass
-    per tick (nothing batches them over configurations), but in a tight loop those calls were
-    measured at about half their cost inside the control loop, where the simulator, the QP and
-    ruckig run in between.
+    tracking); the executed joint acceleration ``(dq[i+1] - dq[i]) / dt`` (the last row's from
+    ``rec.final_dq``); the executed TCP position, velocity ``J q'``, acceleration
+    ``J q'' + J' q'`` and orientation from the recorded ``q``, ``q'``, ``q''``; the tracking
+    error against the plan; the orientation's angle to the target. The kinematics take one
+    Pinocchio pass per row (nothing batches them over configurations).
+
+    Parameters
+    ----------
+    rec : RunRecorder
+    setup : RunSetup
+    n_settle : int
+        Ticks of the settle phase (tick ``n_settle`` is the plan's t = 0).
+    stop : int
+        End of the range; ``stop <= rec.n - 1``, or ``rec.n`` once ``rec.final_dq`` is set.
     """
-    n = rec.n
-    if n == 0:
+    start = rec.n_completed
+    if stop <= start:
         return
     ref, robot = setup.reference, setup.robot
-    k = np.arange(n) - n_settle  # reference tick (negative while settling)
-    rec.t[:n] = k * ref.dt
+    dt = ref.dt
+    rows = slice(start, stop)
+    k = np.arange(start, stop) - n_settle  # reference tick (negative while settling)
+    rec.t[rows] = k * dt
     kr = np.clip(k, 0, ref.n_steps - 1)
-    rec.ref_pos[:n] = ref.position[kr]
-    track = rec.phase[:n] == TRACK
-    rec.ref_vel[:n][track] = ref.velocity[kr[track]]
-    rec.ref_acc[:n][track] = ref.acceleration[kr[track]]
-    rec.tracking_error[:n] = np.linalg.norm(rec.tcp_pos[:n] - rec.ref_pos[:n], axis=1)
+    rec.ref_pos[rows] = ref.position[kr]
+    track = rec.phase[rows] == TRACK
+    rec.ref_vel[rows][track] = ref.velocity[kr[track]]
+    rec.ref_acc[rows][track] = ref.acceleration[kr[track]]
+    if stop < rec.n:
+        nxt = rec.dq[start + 1:stop + 1]
+    else:
+        nxt = np.vstack([rec.dq[start + 1:stop], np.asarray(rec.final_dq, float)[None]])
+    rec.ddq[rows] = (nxt - rec.dq[rows]) / dt
     model, data, tcp = robot.model, robot.data, robot.tcp_frame_id
     world = pin.LOCAL_WORLD_ALIGNED
-    rotations = np.empty((n, 3, 3))
-    velocity, acceleration = rec.tcp_vel, rec.tcp_acc
-    for i, (q, dq, ddq) in enumerate(zip(rec.q[:n], rec.dq[:n], rec.ddq[:n], strict=True)):
-        pin.forwardKinematics(model, data, q, dq, ddq)
-        rotations[i] = pin.updateFramePlacement(model, data, tcp).rotation
+    rotations = np.empty((stop - start, 3, 3))
+    position, velocity, acceleration = rec.tcp_pos, rec.tcp_vel, rec.tcp_acc
+    for j, i in enumerate(range(start, stop)):
+        pin.forwardKinematics(model, data, rec.q[i], rec.dq[i], rec.ddq[i])
+        placement = pin.updateFramePlacement(model, data, tcp)
+        position[i] = placement.translation
+        rotations[j] = placement.rotation
         velocity[i] = pin.getFrameVelocity(model, data, tcp, world).linear
         acceleration[i] = pin.getFrameClassicalAcceleration(model, data, tcp, world).linear
+    rec.tracking_error[rows] = np.linalg.norm(rec.tcp_pos[rows] - rec.ref_pos[rows], axis=1)
     executed = Rotation.from_matrix(rotations)
-    if setup.rotations is None:
-        # Without a planned orientation the QP holds the starting one.
-        target = Rotation.from_matrix(robot.fk(setup.q_start)[1])
-    else:
-        target = Rotation.from_matrix(setup.rotations[kr])
-    rec.tcp_quat[:n] = executed.as_quat()
-    rec.orientation_error[:n] = (target * executed.inv()).magnitude()
+    target = (Rotation.from_matrix(setup.hold_rotation) if setup.rotations is None
+              else Rotation.from_matrix(setup.rotations[kr]))
+    rec.tcp_quat[rows] = executed.as_quat()
+    rec.orientation_error[rows] = (target * executed.inv()).magnitude()
+    rec.n_completed = stop
 
 
-__all__ = ["complete_record"]
+__all__ = ["complete_rows"]

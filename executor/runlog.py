@@ -1,10 +1,13 @@
-"""Run records: preallocated per-tick arrays and the run folder on disk.
+"""Run records: the per-tick fields, their preallocated arrays, and ``log.parquet``.
 
-A run folder holds ``log.parquet`` (one row per control tick, units in the schema metadata),
-``summary.json``, ``plan.csv`` (the plan as given) and PNG plots. Every file is written to a
-temporary name and moved into place with :func:`os.replace`, so a reader never sees half a file;
-``summary.json`` is written first with ``"status": "incomplete"`` and replaced at the end, so a
-run that crashed or was killed is recognisable as such.
+:data:`FIELDS` names every recorded quantity with its unit. :class:`RunRecorder` holds them for
+one run, preallocated once its size has been checked (:func:`executor.prepare.check_run_size`),
+and :class:`RunLog` is the filled part. On disk a log is Parquet with its units three ways: in
+each field's metadata, in the schema's ``units`` entry, and in ``pandas.read_parquet(path).attrs
+["units"]`` (pandas restores ``attrs`` from the ``PANDAS_ATTRS`` schema entry), together with
+``attrs["complete"]``. While a run is going its completed rows are also written every few
+thousand ticks as parts of ``log.parts/`` (:class:`LogParts`), so that a run killed outright
+still leaves a readable, incomplete log (``pandas.read_parquet(folder / "log.parts")``).
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ import json
 import os
 import struct
 import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,14 +26,14 @@ import pandas as pd
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from executor.plan import Plan
-
 PHASES = ("settle", "track", "finish", "stop")
 QP_STATUSES = ("ok", "qp_infeasible", "qp_error", "not_run")
 # The integer codes recorded for them (indices into the tuples above).
 SETTLE, TRACK, FINISH, STOP = (PHASES.index(p) for p in ("settle", "track", "finish", "stop"))
 QP_OK, QP_INFEASIBLE, QP_FAILED, QP_NOT_RUN = range(len(QP_STATUSES))
 N_JOINTS = 7
+LOG_FILE = "log.parquet"
+PARTS_DIR = "log.parts"
 _XYZ = ("x", "y", "z")
 _XYZW = ("x", "y", "z", "w")
 
@@ -58,39 +61,50 @@ class Field:
 
 FIELDS = (
     Field("t", 0, "s", "time; 0 at the start of the plan, negative while settling"),
-    Field("phase", 0, "", "settle, track, finish (coming to rest) or stop (fault braking)",
-          np.int8),
+    Field("phase", 0, "", "settle, track, finish (coming to rest) or stop (braking)", np.int8),
     Field("ref_pos", 3, "m", "plan reference TCP position (time-scaled plan)"),
     Field("ref_vel", 3, "m/s", "plan reference TCP velocity"),
     Field("ref_acc", 3, "m/s^2", "plan reference TCP acceleration"),
     Field("shaped_pos", 3, "m", "shaped reference TCP position (ruckig; held in stop)"),
     Field("shaped_vel", 3, "m/s", "shaped reference TCP velocity (0 in stop)"),
     Field("shaped_acc", 3, "m/s^2", "shaped reference TCP acceleration (0 in stop)"),
-    Field("tcp_pos", 3, "m", "executed TCP position"),
-    Field("tcp_vel", 3, "m/s", "executed TCP velocity"),
+    Field("tcp_pos", 3, "m", "executed TCP position (from the simulator's joint state)"),
+    Field("tcp_vel", 3, "m/s", "executed TCP velocity, J q'"),
     Field("tcp_acc", 3, "m/s^2", "executed TCP acceleration, J q'' + J' q'"),
     Field("tcp_quat", 4, "", "executed TCP orientation, unit quaternion (x, y, z, w)"),
     Field("orientation_error", 0, "rad", "angle between the target and executed orientation"),
-    Field("q", N_JOINTS, "rad", "measured joint positions"),
-    Field("dq", N_JOINTS, "rad/s", "measured joint velocities"),
+    Field("q", N_JOINTS, "rad", "executed joint positions (the simulator's state)"),
+    Field("dq", N_JOINTS, "rad/s", "executed joint velocities (the simulator's state)"),
     Field("ddq", N_JOINTS, "rad/s^2", "executed joint accelerations (velocity differences)"),
-    Field("q_cmd", N_JOINTS, "rad", "joint reference (QP command integrated)"),
-    Field("dq_cmd", N_JOINTS, "rad/s", "joint velocity command from the QP"),
+    Field("q_est", N_JOINTS, "rad", "joint positions the controller saw (estimate)"),
+    Field("dq_est", N_JOINTS, "rad/s", "joint velocities the controller saw (estimate)"),
+    Field("q_cmd", N_JOINTS, "rad", "joint reference (QP command integrated, or the brake's)"),
+    Field("dq_cmd", N_JOINTS, "rad/s", "joint velocity reference (QP command or brake)"),
+    Field("ddq_cmd", N_JOINTS, "rad/s^2",
+          "commanded joint acceleration, within the acceleration and jerk limits"),
     Field("tau_cmd", N_JOINTS, "N m", "computed torque before clipping"),
     Field("tau", N_JOINTS, "N m", "applied torque, clipped to the limits"),
     Field("qp_status", 0, "", "ok, qp_infeasible, qp_error or not_run", np.int8),
     Field("qp_solve_us", 0, "us", "QP time reported by the controller"),
     Field("tick_us", 0, "us", "shaping + QP time of the tick"),
-    Field("tracking_error", 0, "m", "|tcp_pos - ref_pos|"),
+    Field("tracking_error", 0, "m", "|tcp_pos - ref_pos|: executed against the plan"),
     Field("shaping_limited", 0, "", "shaped reference differs from the plan", np.bool_),
+    Field("command_limited", 0, "",
+          "the acceleration command was cut to the joint limits", np.bool_),
 )
+FIELD_BY_NAME = {f.name: f for f in FIELDS}
 _CATEGORIES = {"phase": PHASES, "qp_status": QP_STATUSES}
 # The float fields the loop measures at every tick, in the order of one row of
-# RunRecorder.write_tick; the others (time, plan reference, TCP velocity, acceleration and
-# orientation, tracking error) follow from these after the run, and the integer codes are set
-# one value at a time.
-TICK_FIELDS = ("shaped_pos", "shaped_vel", "shaped_acc", "tcp_pos", "q", "dq", "ddq", "q_cmd",
-               "dq_cmd", "tau_cmd", "tau", "qp_solve_us", "tick_us")
+# RunRecorder.write_tick; the others (time, plan reference, executed accelerations and TCP
+# motion, tracking error) follow from these after the tick, and the integer codes and flags are
+# set one value at a time.
+TICK_FIELDS = ("shaped_pos", "shaped_vel", "shaped_acc", "q", "dq", "q_est", "dq_est", "q_cmd",
+               "dq_cmd", "ddq_cmd", "tau_cmd", "tau", "qp_solve_us", "tick_us")
+
+
+def column_units() -> dict[str, str]:
+    """``column -> unit`` of every column of a log ("" for codes, flags and quaternions)."""
+    return {col: f.unit for f in FIELDS for col in f.columns()}
 
 
 class RunRecorder:
@@ -112,14 +126,17 @@ class RunRecorder:
         Number of values in a :meth:`write_tick` row.
     n : int
         Rows filled so far (set by the loop).
+    n_completed : int
+        Rows whose derived fields are filled (:mod:`executor.record`).
+    final_dq : list of float or None
+        The joint velocity after the last tick (rad/s), which its executed acceleration needs.
     """
 
     def __init__(self, capacity: int) -> None:
         self.capacity = int(capacity)
-        by_name = {f.name: f for f in FIELDS}
-        self.tick_width = sum(max(by_name[name].width, 1) for name in TICK_FIELDS)
+        self.tick_width = sum(max(FIELD_BY_NAME[name].width, 1) for name in TICK_FIELDS)
         self._ticks = np.zeros((self.capacity, self.tick_width))
-        # One C call writes a whole row from Python floats: ~2 µs for the ~60 values of a tick,
+        # One C call writes a whole row from Python floats: ~2 µs for the ~80 values of a tick,
         # against ~1 µs per field for numpy row assignments.
         self._row = struct.Struct(f"{self.tick_width}d")
         self.arrays = {}
@@ -134,7 +151,13 @@ class RunRecorder:
                 shape = (self.capacity,) if f.width == 0 else (self.capacity, f.width)
                 self.arrays[f.name] = np.zeros(shape, dtype=f.dtype)
         self.__dict__.update(self.arrays)
-        self.n = 0
+        self.n = self.n_completed = 0
+        self.final_dq: list[float] | None = None
+
+    @staticmethod
+    def bytes_per_tick() -> int:
+        """Memory one recorded tick takes (bytes)."""
+        return sum(max(f.width, 1) * np.dtype(f.dtype).itemsize for f in FIELDS)
 
     def write_tick(self, i: int, values: Sequence[float]) -> None:
         """Fill row ``i`` of all :data:`TICK_FIELDS` at once.
@@ -160,9 +183,10 @@ class RunRecorder:
             raise ValueError(f"a tick row has {self.tick_width} values, got {len(values)}"
                              ) from exc
 
-    def log(self) -> RunLog:
-        """The filled rows as a :class:`RunLog` (views, no copy)."""
-        return RunLog({name: arr[: self.n] for name, arr in self.arrays.items()})
+    def log(self, start: int = 0, stop: int | None = None) -> RunLog:
+        """Rows ``start:stop`` (default all filled rows) as a :class:`RunLog` (views, no copy)."""
+        stop = self.n if stop is None else stop
+        return RunLog({name: arr[start:stop] for name, arr in self.arrays.items()})
 
 
 @dataclass(frozen=True)
@@ -188,8 +212,8 @@ class RunLog:
         return self.arrays["phase"] == PHASES.index(phase)
 
     def to_table(self, complete: bool = True) -> pa.Table:
-        """The log as a pyarrow table with units in field and schema metadata."""
-        columns, fields, units = [], [], {}
+        """The log as a pyarrow table with its units in the field and schema metadata."""
+        columns, fields = [], []
         for f in FIELDS:
             data = self.arrays[f.name]
             if f.name in _CATEGORIES:
@@ -204,14 +228,64 @@ class RunLog:
                 columns.append(arr)
                 fields.append(pa.field(col, arr.type,
                                        metadata={"unit": f.unit, "description": f.doc}))
-                units[col] = f.unit
-        schema = pa.schema(fields, metadata={"units": json.dumps(units),
-                                             "complete": json.dumps(complete)})
-        return pa.Table.from_arrays(columns, schema=schema)
+        return pa.Table.from_arrays(columns, schema=pa.schema(fields, metadata=_metadata(
+            complete)))
 
     def to_frame(self) -> pd.DataFrame:
-        """The log as a pandas DataFrame (the same columns as ``log.parquet``)."""
-        return self.to_table().to_pandas()
+        """The log as a pandas DataFrame (the columns of ``log.parquet``, units in ``attrs``)."""
+        frame = self.to_table().to_pandas()
+        frame.attrs.update({"units": column_units(), "complete": True})
+        return frame
+
+
+def _metadata(complete: bool) -> dict[str, str]:
+    units = column_units()
+    return {"units": json.dumps(units), "complete": json.dumps(complete),
+            # What pandas.read_parquet restores as DataFrame.attrs.
+            "PANDAS_ATTRS": json.dumps({"units": units, "complete": complete})}
+
+
+def write_log(path: Path, log: RunLog, complete: bool, row_group: int = 65_536) -> None:
+    """Write ``log`` to ``path`` atomically, in row groups of ``row_group`` ticks.
+
+    Converting and writing a row group at a time keeps the extra memory to one group.
+    """
+    n = len(log)
+    with atomic_path(path) as tmp:
+        schema = RunLog({k: v[:0] for k, v in log.arrays.items()}).to_table(complete).schema
+        with pq.ParquetWriter(tmp, schema) as writer:
+            for start in range(0, max(n, 1), row_group):
+                part = RunLog({k: v[start:start + row_group] for k, v in log.arrays.items()})
+                writer.write_table(part.to_table(complete))
+
+
+class LogParts:
+    """Completed rows written as they come, one Parquet part per chunk, in ``log.parts/``.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        The (staged) run folder.
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.path = folder / PARTS_DIR
+        self.path.mkdir(exist_ok=True)
+        self.n_parts = 0
+
+    def write(self, log: RunLog) -> None:
+        """Write one part (marked incomplete), atomically."""
+        if len(log) == 0:
+            return
+        with atomic_path(self.path / f"part-{self.n_parts:06d}.parquet") as tmp:
+            pq.write_table(log.to_table(complete=False), tmp)
+        self.n_parts += 1
+
+    def remove(self) -> None:
+        """Delete the parts (once the whole log is written)."""
+        for part in self.path.glob("*"):
+            part.unlink()
+        self.path.rmdir()
 
 
 # -- files ----------------------------------------------------------------------------------------
@@ -237,55 +311,6 @@ def write_json(path: Path, data: dict) -> None:
         tmp.write_text(json.dumps(data, indent=2, default=_json_default) + "\n")
 
 
-def start_run_folder(out_dir: str | Path, plan: Plan, settings: dict) -> Path:
-    """Create the run folder, mark the run incomplete and save the plan.
-
-    Parameters
-    ----------
-    out_dir : str or pathlib.Path
-        Folder to create (parents too); existing run files in it are replaced.
-    plan : Plan
-        Written as ``plan.csv``.
-    settings : dict
-        Recorded in the provisional ``summary.json``.
-
-    Returns
-    -------
-    pathlib.Path
-    """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    stale = out / "log.parquet"
-    if stale.exists():
-        stale.unlink()
-    write_json(out / "summary.json", {"status": "incomplete", "complete": False,
-                                      "settings": settings})
-    with atomic_path(out / "plan.csv") as tmp:
-        plan.to_csv(tmp)
-    return out
-
-
-def finish_run_folder(out: Path, log: RunLog, summary: dict,
-                      plots: Callable[[Path], None] | None = None) -> None:
-    """Write ``log.parquet``, the plots and, last, the final ``summary.json``.
-
-    Parameters
-    ----------
-    out : pathlib.Path
-        The run folder from :func:`start_run_folder`.
-    log : RunLog
-    summary : dict
-        Its ``complete`` entry is recorded in the parquet schema metadata too.
-    plots : callable, optional
-        ``plots(out)`` writes the figures (skipped if None).
-    """
-    with atomic_path(out / "log.parquet") as tmp:
-        pq.write_table(log.to_table(complete=bool(summary.get("complete", False))), tmp)
-    if plots is not None:
-        plots(out)
-    write_json(out / "summary.json", summary)
-
-
 def _json_default(value: object) -> object:
     if isinstance(value, np.generic):
         return value.item()
@@ -294,3 +319,8 @@ def _json_default(value: object) -> object:
     if isinstance(value, Path):
         return str(value)
     raise TypeError(f"not JSON serializable: {type(value).__name__}")
+
+
+__all__ = ["FIELDS", "FIELD_BY_NAME", "LOG_FILE", "PARTS_DIR", "PHASES", "QP_STATUSES",
+           "TICK_FIELDS", "Field", "LogParts", "RunLog", "RunRecorder", "atomic_path",
+           "column_units", "write_json", "write_log"]

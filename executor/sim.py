@@ -1,5 +1,8 @@
 """The simulated Franka Panda: PyBullet, headless by default, driven by joint torques.
 
+:class:`PandaSim` is the ideal :class:`~executor.plant.Plant`: its dynamics are the controller's
+model (the same URDF), its actuators apply the torque commanded.
+
 Why torque control: the arm is driven by computed torques (``τ = RNEA(q, q̇, q̈_des)``, see
 :mod:`executor.loop`) clipped to the Panda's torque limits, so the executed accelerations and
 torques are consequences of the rigid-body dynamics and the torque limits, not of a motor that
@@ -13,7 +16,10 @@ Pinocchio model used for the torques:
 - the fingers are held at the position Pinocchio locks them at (0 m, closed) by a position motor
   within their force limit.
 
-PyBullet has no joint-acceleration readout, so the loop takes it from velocity differences.
+PyBullet has no joint-acceleration readout, so the log takes it from velocity differences.
+Contacts with scene boxes marked ``collision`` are read after every step with
+``getContactPoints`` (:meth:`PandaSim.contacts`), the gap to them with ``getClosestPoints``
+(:meth:`PandaSim.clearance`).
 Each simulator owns a private physics client (``physicsClientId`` on every call), so several
 can coexist in one process.
 
@@ -42,6 +48,7 @@ import numpy as np
 import pybullet as pb
 
 from executor.errors import SettingsError, SimulationError
+from executor.plant import Contact, Plant
 
 FINGER_JOINT_NAMES = ("panda_finger_joint1", "panda_finger_joint2")
 # Position the reduced Pinocchio model locks the fingers at (m) and the force holding them (N,
@@ -112,7 +119,7 @@ class SceneBox:
         return cls(half, position, rgba, collision, str(spec.get("name", "")))
 
 
-class PandaSim:
+class PandaSim(Plant):
     """A Panda in PyBullet, stepped at a fixed rate under joint torque control.
 
     Parameters
@@ -127,35 +134,22 @@ class PandaSim:
         Open PyBullet's GUI instead of the headless DIRECT mode.
     scene : sequence of dict or SceneBox
         Static boxes, see :meth:`SceneBox.from_dict`.
-    measurement_noise_std : float
-        Standard deviation of Gaussian noise added to measured joint positions (rad) and, scaled
-        by ``rate_hz``, velocities; 0 (off) by default.
-    rng : numpy.random.Generator, optional
-        Source of the measurement noise; required if the noise is on.
 
     Raises
     ------
     SettingsError
-        On a bad rate, noise level or scene description.
+        On a bad rate or scene description.
     SimulationError
         If PyBullet cannot connect or load the URDF, or a joint name is missing.
     """
 
     def __init__(self, urdf_path: str | Path, joint_names: Sequence[str], rate_hz: float = 1000.0,
-                 gui: bool = False, scene: Sequence[Mapping | SceneBox] = (),
-                 measurement_noise_std: float = 0.0,
-                 rng: np.random.Generator | None = None) -> None:
+                 gui: bool = False, scene: Sequence[Mapping | SceneBox] = ()) -> None:
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise SettingsError(f"rate_hz must be a positive number, got {rate_hz}")
-        if not (np.isfinite(measurement_noise_std) and measurement_noise_std >= 0):
-            raise SettingsError(f"measurement_noise_std must be >= 0 rad, got "
-                                f"{measurement_noise_std}")
-        if measurement_noise_std > 0 and rng is None:
-            raise SettingsError("measurement noise needs an rng (numpy.random.Generator)")
         boxes = [b if isinstance(b, SceneBox) else SceneBox.from_dict(b) for b in scene]
         self.dt = 1.0 / rate_hz
-        self.noise_std = float(measurement_noise_std)
-        self._rng = rng
+        self.urdf_path = Path(urdf_path)
         self._cid = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self._cid < 0:
             raise SimulationError("PyBullet could not connect (is another GUI already open?)")
@@ -173,7 +167,7 @@ class PandaSim:
         pb.setGravity(0.0, 0.0, -GRAVITY, physicsClientId=cid)
         # Visual meshes are only parsed for the GUI: they cost most of the loading time.
         flags = pb.URDF_USE_INERTIA_FROM_FILE | (0 if gui else pb.URDF_IGNORE_VISUAL_SHAPES)
-        touchable = any(box.collision for box in boxes)
+        touchable = self.touchable = any(box.collision for box in boxes)
         if not touchable:
             # Nothing to touch: no collision shapes at all (see the module docstring).
             flags |= pb.URDF_IGNORE_COLLISION_SHAPES
@@ -203,20 +197,31 @@ class PandaSim:
         pb.setJointMotorControlArray(self.body, self.finger_indices, pb.POSITION_CONTROL,
                                      targetPositions=[_FINGER_POSITION] * 2,
                                      forces=[_FINGER_FORCE] * 2, physicsClientId=cid)
-        for box in boxes:
+        self.link_names = {j: name for name, j in self.link_index.items()}
+        self.link_names[-1] = pb.getBodyInfo(self.body, physicsClientId=cid)[0].decode()
+        self.body_names: dict[int, str] = {}
+        for i, box in enumerate(boxes):
             collision = (pb.createCollisionShape(pb.GEOM_BOX, halfExtents=box.half_extents,
                                                  physicsClientId=cid) if box.collision else -1)
             visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=box.half_extents,
                                           rgbaColor=box.rgba, physicsClientId=cid)
-            pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision,
-                               baseVisualShapeIndex=visual, basePosition=box.position,
-                               physicsClientId=cid)
+            body = pb.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=collision,
+                                      baseVisualShapeIndex=visual, basePosition=box.position,
+                                      physicsClientId=cid)
+            self.body_names[body] = box.name or f"box {i}"
+        self._touchable_bodies = [b for b, box in zip(self.body_names, boxes, strict=True)
+                                  if box.collision]
         self._n_joints = n
         self.n_steps = 0
 
+    @property
+    def description(self) -> dict:
+        """The ideal plant: the controller's URDF, torques applied as commanded."""
+        return {"name": "ideal", "urdf": self.urdf_path.name, "rate_hz": 1.0 / self.dt}
+
     # -- state ----------------------------------------------------------------------------------
 
-    def reset(self, q: np.ndarray, dq: np.ndarray | None = None) -> None:
+    def reset(self, q: Sequence[float], dq: Sequence[float] | None = None) -> None:
         """Teleport the arm to ``q`` (rad) with velocity ``dq`` (rad/s, default 0)."""
         dq = np.zeros(len(self.joint_indices)) if dq is None else dq
         cid = self._cid
@@ -225,21 +230,42 @@ class PandaSim:
         for j in self.finger_indices:
             pb.resetJointState(self.body, j, _FINGER_POSITION, 0.0, physicsClientId=cid)
 
-    def read(self) -> tuple[np.ndarray, np.ndarray]:
-        """Measured joint positions (rad) and velocities (rad/s), each shape ``(7,)``.
-
-        With measurement noise on, the position noise is ``N(0, std)`` and the velocity noise
-        ``N(0, std * rate)``, the order of what differencing noisy encoder readings gives.
-        """
+    def state(self) -> tuple[list[float], list[float]]:
+        """Joint positions (rad) and velocities (rad/s), each a list of 7 floats."""
         states = pb.getJointStates(self.body, self.joint_indices, physicsClientId=self._cid)
-        # One array for both (then two contiguous views): one conversion instead of two.
-        n = self._n_joints
-        both = np.array([s[0] for s in states] + [s[1] for s in states])
-        q, dq = both[:n], both[n:]
-        if self.noise_std > 0:
-            q += self._rng.normal(0.0, self.noise_std, q.shape)
-            dq += self._rng.normal(0.0, self.noise_std / self.dt, dq.shape)
-        return q, dq
+        return [s[0] for s in states], [s[1] for s in states]
+
+    def read(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint positions (rad) and velocities (rad/s), each an array of shape ``(7,)``."""
+        q, dq = self.state()
+        return np.array(q), np.array(dq)
+
+    def contacts(self) -> list[Contact]:
+        """Contacts between the arm and scene bodies after the last step."""
+        if not self.touchable:
+            return []
+        out = []
+        for point in pb.getContactPoints(bodyA=self.body, physicsClientId=self._cid):
+            body = point[2]
+            if body == self.body:
+                continue
+            out.append(Contact(self.link_names.get(point[3], str(point[3])),
+                               self.body_names.get(body, f"body {body}"), float(point[8]),
+                               float(point[9])))
+        return out
+
+    def clearance(self, max_distance_m: float) -> Contact | None:
+        """The closest pair of arm link and collidable box within ``max_distance_m`` (m)."""
+        best = None
+        for body in self._touchable_bodies:
+            for point in pb.getClosestPoints(self.body, body, max_distance_m,
+                                             physicsClientId=self._cid):
+                if best is None or point[8] < best[8]:
+                    best = point
+        if best is None:
+            return None
+        return Contact(self.link_names.get(best[3], str(best[3])),
+                       self.body_names.get(best[2], f"body {best[2]}"), float(best[8]), 0.0)
 
     def link_position(self, link_name: str) -> np.ndarray:
         """World position of a link frame (m), shape ``(3,)``, from PyBullet's kinematics."""
@@ -255,13 +281,18 @@ class PandaSim:
 
     # -- actuation ------------------------------------------------------------------------------
 
-    def step(self, torques: np.ndarray | Sequence[float]) -> None:
+    def step(self, torques: np.ndarray | Sequence[float]) -> list[float]:
         """Apply joint torques (N m), shape ``(7,)``, for one time step and advance.
 
         Parameters
         ----------
         torques : numpy.ndarray or list of float, shape (7,)
             A list is passed to PyBullet as it is (the control loop computes one).
+
+        Returns
+        -------
+        list of float
+            The torques applied: the command (an ideal actuator).
 
         Raises
         ------
@@ -279,6 +310,7 @@ class PandaSim:
                                      forces=forces, physicsClientId=self._cid)
         pb.stepSimulation(physicsClientId=self._cid)
         self.n_steps += 1
+        return forces
 
     def close(self) -> None:
         """Disconnect the physics client (idempotent)."""
@@ -288,12 +320,6 @@ class PandaSim:
             except pb.error:
                 pass
             self._cid = -1
-
-    def __enter__(self) -> PandaSim:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
 
     def __del__(self) -> None:
         self.close()

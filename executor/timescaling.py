@@ -15,13 +15,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.interpolate import make_interp_spline
-from scipy.spatial.transform import Rotation
 
 from controllers.errors import ControllerError
 from controllers.panda import PandaModel
 from executor.errors import SettingsError
 from executor.limits import CartesianLimits
-from executor.plan import Plan, SampledPlan
+from executor.reference import PlanCurve, SampledPlan
 
 
 @dataclass(frozen=True)
@@ -33,7 +32,9 @@ class TimeScaling:
     factor : float
         Slow-down factor ``s >= 1`` (executed / planned duration).
     binding : str
-        Name of the quantity that set the factor, or ``"none"`` if the plan was feasible.
+        Name of the quantity that set the factor, ``"none"`` if the plan was feasible, or
+        ``"off"`` if time scaling was switched off (the ratios are then the Cartesian ones,
+        for information).
     ratios : dict of str to float
         Peak / limit of every checked quantity at the plan's own timing.
     """
@@ -44,6 +45,13 @@ class TimeScaling:
 
     def describe(self) -> str:
         """One line for a log: the factor and the binding limit."""
+        if self.binding == "off":
+            over = {k: v for k, v in self.ratios.items() if v > 1.0}
+            if not over:
+                return "time scaling off (the plan is within the Cartesian limits)"
+            worst = max(over, key=over.__getitem__)
+            return (f"time scaling off: at its own timing the plan reaches {over[worst]:.4g} x "
+                    f"its {worst} limit (shaped to it instead)")
         if self.factor == 1.0:
             return "plan feasible at its own timing: not slowed down"
         return (f"plan slowed down by a factor {self.factor:.4g}: {self.binding} was "
@@ -135,7 +143,7 @@ class JointPath:
     unreachable_at: float | None
 
 
-def resolve_joint_path(plan: Plan, robot: PandaModel, q_start: np.ndarray,
+def resolve_joint_path(curve: PlanCurve, robot: PandaModel, q_start: np.ndarray,
                        hold_rotation: np.ndarray | None = None, max_step_s: float = 0.02,
                        min_samples: int = 100, max_samples: int = 1000) -> JointPath:
     """Solve position IK along a plan, each sample warm-started from the previous one.
@@ -146,8 +154,8 @@ def resolve_joint_path(plan: Plan, robot: PandaModel, q_start: np.ndarray,
 
     Parameters
     ----------
-    plan : Plan
-        The plan at its own timing.
+    curve : PlanCurve
+        The plan's curve, at its own timing.
     robot : PandaModel
         Provides ``ik(position, rotation, q0)``.
     q_start : numpy.ndarray, shape (7,)
@@ -165,20 +173,21 @@ def resolve_joint_path(plan: Plan, robot: PandaModel, q_start: np.ndarray,
     -------
     JointPath
     """
-    n = int(np.clip(np.ceil(plan.duration / max_step_s), min_samples, max_samples))
-    grid = plan.sample(n / plan.duration)
-    if plan.orientation is None:
-        rotations = np.broadcast_to(hold_rotation, (grid.n_steps, 3, 3))
+    n = int(np.clip(np.ceil(curve.duration / max_step_s), min_samples, max_samples))
+    t = np.linspace(0.0, curve.duration, n + 1)
+    positions = curve.position(t)
+    if curve.oriented:
+        rotations = curve.rotation(t).as_matrix()
     else:
-        rotations = Rotation.from_quat(grid.orientation).as_matrix()
-    qs = np.empty((grid.n_steps, q_start.size))
+        rotations = np.broadcast_to(hold_rotation, (t.size, 3, 3))
+    qs = np.empty((t.size, q_start.size))
     qs[0] = q_start
-    for i in range(1, grid.n_steps):
+    for i in range(1, t.size):
         try:
-            qs[i] = robot.ik(grid.position[i], rotations[i], q0=qs[i - 1], tol=1e-7)
+            qs[i] = robot.ik(positions[i], rotations[i], q0=qs[i - 1], tol=1e-7)
         except ControllerError:
-            return JointPath(grid.t[:i].copy(), qs[:i], float(grid.t[i]))
-    return JointPath(grid.t, qs, None)
+            return JointPath(t[:i].copy(), qs[:i], float(t[i]))
+    return JointPath(t, qs, None)
 
 
 def joint_ratios(path: JointPath, v_max: np.ndarray, a_max: np.ndarray,

@@ -41,7 +41,7 @@ from tqdm.auto import tqdm
 
 from controllers.panda import PandaModel
 from executor.errors import ExecutorError, PlanError
-from executor.loop import execute
+from executor.execution import execute
 from executor.plan import Plan, load_plan
 from executor.settings import ExecutorSettings
 from scenarios.batch_backends import CRASHED, Item, ray_cluster, run_joblib, run_ray

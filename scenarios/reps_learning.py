@@ -142,7 +142,7 @@ def executed_rollouts(times: np.ndarray, positions: np.ndarray):
     run stopped by a fault is scored on what it executed: after the stop the TCP holds where it
     came to rest (zero acceleration), so falling short of the goal costs reward.
     """
-    from executor.loop import execute
+    from executor.execution import execute
     from executor.settings import ExecutorSettings
 
     settings = ExecutorSettings(plots=False)

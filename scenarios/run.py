@@ -18,8 +18,9 @@ from pathlib import Path
 
 import numpy as np
 
-from executor.loop import ExecutionResult, execute
+from executor.execution import ExecutionResult, execute
 from executor.plan import Plan
+from executor.runfolder import open_run_folder
 from executor.settings import ExecutorSettings
 from model import ModelError, WritheProMP
 from model.writhe_sampling import MODES
@@ -102,6 +103,7 @@ def run_scenario(
     beta: float = 0.5,
     settings: ExecutorSettings | None = None,
     plots: bool = True,
+    overwrite: bool = False,
 ) -> ScenarioRun:
     """Learn ``name``'s model, sample one plan for ``context``, execute it and write ``out``.
 
@@ -124,6 +126,8 @@ def run_scenario(
         Executor settings; the scenario's scene and ``seed`` are filled in.
     plots : bool
         Write the executor's and the model's PNG figures.
+    overwrite : bool
+        Replace ``out`` wholesale even if it holds files no run wrote.
     """
     if mode not in PLAN_MODES:
         raise ScenarioInputError(f"unknown mode {mode!r}; choose one of {PLAN_MODES}")
@@ -139,9 +143,13 @@ def run_scenario(
     base = settings or ExecutorSettings()
     settings = ExecutorSettings(**{**base.as_dict(), "scene": scene, "seed": seed,
                                    "plots": plots})
-    out_dir = None if out is None else Path(out)
-    result = execute(plan, settings, out_dir)
-    if out_dir is not None:
+    if out is None:
+        return ScenarioRun(scenario, model, ctx, mode, plan, execute(plan, settings))
+    # The executor's run folder protocol: everything is written into the staged folder, which
+    # replaces `out` only once complete (executor.runfolder).
+    with open_run_folder(out, overwrite=overwrite) as folder:
+        result = execute(plan, settings, folder)
+        out_dir = folder.path
         model.save(out_dir / "model.npz")
         meta = {"scenario": name, "context": None if ctx is None else ctx.tolist(),
                 "context_names": list(demos.context_names), "mode": mode, "beta": beta,
@@ -177,15 +185,18 @@ def add_run_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.add_argument("--solver", default="daqp", choices=("daqp", "osqp", "proxqp"),
                    help="QP solver of the differential IK")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the run folder even if it holds files no run wrote")
     p.set_defaults(func=_cli)
     return p
 
 
-def _cli(args: argparse.Namespace) -> int:
+def _cli(args: argparse.Namespace) -> ExecutionResult | int:
     out = args.out or Path("runs") / args.scenario
     try:
         run = run_scenario(args.scenario, args.context, args.mode, out, args.seed, args.beta,
-                           ExecutorSettings(solver=args.solver), plots=not args.no_plots)
+                           ExecutorSettings(solver=args.solver), plots=not args.no_plots,
+                           overwrite=args.overwrite)
     except (ScenarioError, ModelError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -197,4 +208,4 @@ def _cli(args: argparse.Namespace) -> int:
         value = s.get(key)
         print(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")
     print(f"outputs in {out}/")
-    return 0 if run.result.ok else 1
+    return run.result

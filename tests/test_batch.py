@@ -19,7 +19,7 @@ import pytest
 import scenarios.batch as batch
 from controllers.panda import PandaModel
 from executor.errors import PlanError
-from executor.loop import execute
+from executor.execution import execute
 from executor.plan import Plan, circle_plan
 from executor.settings import ExecutorSettings
 from scenarios.batch import main, run_batch, spawned_seed

@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 from controllers.panda_description import ARM_JOINT_NAMES, panda_urdf_path
-from executor.loop import execute
+from executor.execution import execute
 from executor.plan import circle_plan
 from executor.settings import ExecutorSettings
 from scenarios.camera import Camera

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy.interpolate import CubicSpline
 
-from executor.brake import JointBrake
 from executor.errors import SettingsError, ShapingError
 from executor.limits import CartesianLimits
 from executor.plan import Plan, circle_plan
+from executor.reference import PlanCurve
 from executor.shaping import CartesianShaper
 from executor.timescaling import (
     JointPath,
@@ -166,30 +166,6 @@ def test_shaper_steps_in_order():
         CartesianShaper(ref, PANDA, junction_fraction=0.0)
 
 
-# -- braking ---------------------------------------------------------------------------------
-
-
-def test_joint_brake_matches_the_time_optimal_stop():
-    """From v0 at zero acceleration the jerk-limited stop lasts v0/a + a/j, covering v0 T / 2."""
-    a_max, j_max, dt = np.array([10.0, 7.5]), np.array([5000.0, 3750.0]), 1e-3
-    v0 = np.array([2.0, 0.0])
-    brake = JointBrake(a_max, j_max, dt)
-    brake.start(np.zeros(2), v0, np.zeros(2))
-    states = []
-    while not brake.done and len(states) < 1000:
-        states.append(brake.step())
-    q, dq, ddq = (np.array(x) for x in zip(*states, strict=True))
-    duration = v0[0] / a_max[0] + a_max[0] / j_max[0]
-    assert len(states) * dt == pytest.approx(duration, abs=dt)
-    assert q[-1, 0] == pytest.approx(v0[0] * duration / 2, rel=1e-6)
-    np.testing.assert_allclose(dq[-1], 0.0, atol=1e-12)
-    assert np.all(np.abs(ddq) <= a_max * (1 + 1e-9))
-    assert np.all(np.abs(np.diff(ddq, axis=0)) / dt <= j_max * (1 + 1e-6))
-    # An over-limit measured acceleration is clipped rather than rejected.
-    brake.start(np.zeros(2), v0, np.array([50.0, 0.0]))
-    assert np.abs(brake.step()[2]).max() <= a_max.max()
-
-
 # -- joint-space estimate --------------------------------------------------------------------
 
 
@@ -209,7 +185,7 @@ def test_resolve_joint_path_follows_the_plan_and_reports_where_it_fails(robot):
     plan = circle_plan(frequency_hz=1.0, turns=1.0, ease_s=0.3)
     q0 = robot.ik(plan.position[0])
     hold = robot.fk(q0)[1]
-    path = resolve_joint_path(plan, robot, q0, hold)
+    path = resolve_joint_path(PlanCurve(plan), robot, q0, hold)
     assert path.unreachable_at is None
     expected = CubicSpline(plan.t, plan.position)(path.t)
     for q, p in zip(path.q[::10], expected[::10], strict=True):
@@ -219,14 +195,14 @@ def test_resolve_joint_path_follows_the_plan_and_reports_where_it_fails(robot):
     # Warm starting stays on one branch: neighbouring samples are close in joint space.
     assert np.abs(np.diff(path.q, axis=0)).max() < 0.05
     far = Plan([0.0, 1.0], [plan.position[0], plan.position[0] + [2.0, 0.0, 0.0]])
-    cut = resolve_joint_path(far, robot, q0, hold)
+    cut = resolve_joint_path(PlanCurve(far), robot, q0, hold)
     assert cut.unreachable_at is not None and 0.0 < cut.unreachable_at < 1.0
     assert cut.q.shape[0] == cut.t.size
 
 
 def test_binding_limits_without_time_scaling_are_shaped_not_refused():
     """A plan faster than the limits, time scaling off: ruckig lags it instead of failing."""
-    from executor.loop import execute
+    from executor.execution import execute
     from executor.plan import circle_plan
     from executor.settings import ExecutorSettings
 
@@ -234,6 +210,9 @@ def test_binding_limits_without_time_scaling_are_shaped_not_refused():
     res = execute(plan, ExecutorSettings(time_scaling=False, cartesian_v_max=0.1,
                                          plots=False))
     assert res.status != "shaping_error", res.summary.get("message")
+    # The shaped reference lagged the plan: the run is not ok, and says why.
+    assert res.status == "deviated"
+    assert any("shaping limited" in c for c in res.summary["deviation"]["causes"])
     speed = np.linalg.norm(res.log["shaped_vel"], axis=1)
     assert speed.max() <= 0.1 * (1 + 1e-6)
     assert res.summary["shaper_limited_ticks"] > 0

@@ -17,7 +17,7 @@ from PIL import Image
 
 from controllers.panda import PandaModel
 from controllers.settings import IKSettings
-from executor.loop import execute
+from executor.execution import execute
 from executor.plan import circle_plan, load_plan
 from executor.settings import ExecutorSettings
 from scenarios.errors import ScenarioInputError

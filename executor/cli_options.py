@@ -1,0 +1,94 @@
+"""Checked argparse types for the options every ``python -m executor`` command may have.
+
+:func:`harden` gives each option of a subcommand whose destination is one of :data:`OPTION_TYPES`
+(``--seed``, ``--rate``, ``--settle``, ``--out``, ``--noise``, ...) the checked type, so a bad
+value is an argparse error (a clear message, exit status 2, no traceback) in every subcommand,
+including those registered from outside the executor.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+from executor.settings import MAX_PHASE_S, RANGES, RATE_RANGE_HZ
+
+
+def seed(text: str) -> int:
+    """A seed: an integer in [0, 2**63)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {text!r}") from None
+    if not 0 <= value < 2**63:
+        raise argparse.ArgumentTypeError(f"must be an integer in [0, 2**63), got {value}")
+    return value
+
+
+def _bounded(name: str, low: float, high: float | None, low_inclusive: bool = True,
+             unit: str = "") -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+        ok = math.isfinite(value) and (value >= low if low_inclusive else value > low)
+        if ok and high is not None:
+            ok = value <= high
+        if not ok:
+            interval = (("[" if low_inclusive else "(") + f"{low:g}, "
+                        + ("inf)" if high is None else f"{high:g}]"))
+            raise argparse.ArgumentTypeError(f"must be a finite number in {interval}"
+                                             f"{' ' + unit if unit else ''}, got {text}")
+        return value
+
+    parse.__name__ = name  # argparse names the type in some messages
+    return parse
+
+
+def out_dir(text: str) -> Path:
+    """A run folder path: must not name an existing file (nor lie below one)."""
+    path = Path(text)
+    for p in (path, *path.parents):
+        if p.exists():
+            if not p.is_dir():
+                raise argparse.ArgumentTypeError(
+                    f"{p} is a file; --out takes a folder (created if missing)")
+            break
+    return path
+
+
+def _range(name: str, unit: str) -> Callable[[str], float]:
+    low, high, inclusive = RANGES[name]
+    return _bounded(name, 0.0 if low is None else low, high, inclusive, unit)
+
+
+#: ``argparse dest -> checked type``.
+OPTION_TYPES: dict[str, Callable[[str], object]] = {
+    "seed": seed,
+    "rate": _bounded("rate", *RATE_RANGE_HZ, unit="Hz"),
+    "settle": _bounded("settle", 0.0, MAX_PHASE_S, unit="s"),
+    "out": out_dir,
+    "noise": _range("measurement_noise_std", "rad"),
+    "max_tracking_error": _range("max_tracking_error_m", "m"),
+    "max_deviation": _range("max_deviation_m", "m"),
+    "max_duration": _range("max_plan_duration_s", "s"),
+}
+_REPLACEABLE = (None, int, float, str, Path)
+
+
+def harden(parser: argparse.ArgumentParser) -> None:
+    """Give the options of ``parser`` named in :data:`OPTION_TYPES` their checked types.
+
+    Options with a type of their own (anything but int, float, str or Path) are left alone.
+    """
+    # argparse has no public way to list a parser's actions; _actions is stable since 2.7.
+    for action in parser._actions:
+        checked = OPTION_TYPES.get(action.dest)
+        if checked is not None and action.type in _REPLACEABLE and action.nargs is None:
+            action.type = checked
+
+
+__all__ = ["OPTION_TYPES", "harden", "out_dir", "seed"]

@@ -1,0 +1,171 @@
+"""Joint control: computed torque on a joint reference, within the joint and torque limits.
+
+Every tick the commanded joint acceleration is
+
+``u* = (dq_next - dq_ref) / dt + Kp (q_ref - q) + Kd (dq_ref - dq)``
+
+(feedforward of the reference, which holds each velocity for one period, plus PD feedback on
+the state the controller knows, ``q`` and ``dq``), and the command is ``u = clip(u*, lo, hi)``
+with, per joint,
+
+``hi = min(a_max, u_prev + j_max dt)``, ``lo = max(-a_max, u_prev - j_max dt)``
+
+(acceleration and jerk limits, each kept :data:`COMMAND_MARGIN` inside; ``u_prev`` is the
+previous command) narrowed to ``[(-v_max - dq) / dt, (v_max - dq) / dt]`` as far as that box
+allows, so that the next velocity stays within its limit (or, beyond it already, returns at the
+largest rate allowed). The torque is ``tau = RNEA(q, dq, u)`` (the controller's model). Where it
+would exceed ``tau_max`` the command is instead the acceleration nearest ``u`` within the same
+box whose torque ``M(q) u + h(q, dq)`` is within the limits (one small QP, DAQP, only on such
+ticks; if the box and the torque limits leave nothing, the acceleration limits alone, then the
+torque limits alone); the torque is clipped to ``tau_max`` all the same before it is sent.
+
+These are the limits of the real interface (libfranka rejects commands beyond them): with the
+simulator's dynamics equal to the model's, the executed acceleration is ``u`` up to the
+difference between the estimate and the true state, so what the arm does stays within the
+acceleration, jerk and torque limits by construction, whatever the reference or the feedback
+ask for. A tick at which ``u != u*`` is counted (``command_limited`` in the log).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+import qpsolvers
+
+from controllers.panda import PandaModel
+
+_array = np.array
+_rnea = pin.rnea
+#: Fraction of the acceleration, jerk and velocity limits the commands are kept below: it covers
+#: the difference between the model's acceleration at the estimated state and the plant's at the
+#: true one (0.4 % measured at 3 mrad of encoder noise; docs/design.md, "Executor: brake").
+COMMAND_MARGIN = 0.01
+
+
+class JointTorqueControl:
+    """Computed torque with limits on the commanded acceleration (see the module docstring).
+
+    Parameters
+    ----------
+    robot : PandaModel
+        The controller's model and the joint limits.
+    kp, kd : float
+        Gains (1/s^2, 1/s).
+    dt : float
+        Control period (s).
+
+    Attributes
+    ----------
+    a_max : list of float
+        The acceleration bound of the commands (rad/s^2): ``1 - COMMAND_MARGIN`` of the limit.
+    u : list of float
+        The last commanded acceleration (rad/s^2), within the limits.
+    n_limited : int
+        Ticks at which the command was cut since :meth:`reset`.
+    n_torque_limited : int
+        Of those, the ticks at which the torque limits cut it.
+    """
+
+    def __init__(self, robot: PandaModel, kp: float, kd: float, dt: float) -> None:
+        lim = robot.limits
+        self.model, self.data = robot.model, robot.data
+        self.kp, self.kd, self.dt = float(kp), float(kd), float(dt)
+        keep = 1.0 - COMMAND_MARGIN
+        self.a_max = (keep * lim.a_max).tolist()
+        self.tau_max = lim.tau_max.tolist()
+        self._tau_max = lim.tau_max.copy()
+        self._a, self._jdt = keep * lim.a_max, keep * lim.j_max * dt
+        self._v = keep * lim.v_max
+        self.n_torque_limited = 0
+        v_max = keep * lim.v_max
+        # Per joint: (a, j dt, speed beyond which the velocity bound can bind, v / dt) of the
+        # kept limits, as Python floats (1 kHz loop).
+        self._joints = list(zip(self.a_max, (keep * lim.j_max * dt).tolist(),
+                                (v_max - 2.0 * lim.a_max * dt).tolist(), (v_max / dt).tolist(),
+                                strict=True))
+        self.reset()
+
+    def reset(self, u: Sequence[float] | None = None) -> None:
+        """Set the previous command (rad/s^2; default 0) and zero :attr:`n_limited`."""
+        self.u = [0.0] * len(self.a_max) if u is None else [float(x) for x in u]
+        self.n_limited = self.n_torque_limited = 0
+
+    def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
+                dq_ref: Sequence[float], dq_next: Sequence[float]
+                ) -> tuple[list[float], list[float], list[float], bool]:
+        """The commanded acceleration ``u`` (rad/s^2), ``tau_cmd = RNEA(q, dq, u)``, ``tau``
+        clipped to the torque limits (N m), and whether ``u`` was cut to the limits.
+
+        Parameters
+        ----------
+        q, dq : sequence of float, shape (7,)
+            The joint state the controller knows (rad, rad/s).
+        q_ref, dq_ref : sequence of float, shape (7,)
+            Joint reference at this tick (rad, rad/s).
+        dq_next : sequence of float, shape (7,)
+            Reference velocity a period later (rad/s).
+        """
+        inv_dt, kp, kd = 1.0 / self.dt, self.kp, self.kd
+        u, limited = [], False
+        for qj, vj, rj, wj, nj, pj, (a, jdt, near, v_dt) in zip(
+                q, dq, q_ref, dq_ref, dq_next, self.u, self._joints, strict=True):
+            want = (nj - wj) * inv_dt + kp * (rj - qj) + kd * (wj - vj)
+            hi, lo = pj + jdt, pj - jdt
+            if hi > a:
+                hi = a
+            if lo < -a:
+                lo = -a
+            if vj > near or vj < -near:
+                # Within a_max dt of the velocity limit: keep the next velocity inside, as far
+                # as the box allows (beyond it already, brake as hard as allowed).
+                top, bottom = v_dt - vj * inv_dt, -v_dt - vj * inv_dt
+                if top < hi:
+                    hi = top if top > lo else lo
+                if bottom > lo:
+                    lo = bottom if bottom < hi else hi
+            # Comparisons, not min/max: a NaN fails both and stays NaN (then the plant refuses
+            # the torque: simulation_error).
+            if want > hi:
+                u.append(hi)
+                limited = True
+            elif want < lo:
+                u.append(lo)
+                limited = True
+            else:
+                u.append(want)
+        previous, self.u = self.u, u
+        q_arr, dq_arr = _array(q), _array(dq)
+        tau_cmd = _rnea(self.model, self.data, q_arr, dq_arr, _array(u)).tolist()
+        if any(x > m or x < -m for x, m in zip(tau_cmd, self.tau_max, strict=True)):
+            u = self.u = self._within_torque(q_arr, dq_arr, np.array(u), np.array(previous))
+            tau_cmd = _rnea(self.model, self.data, q_arr, dq_arr, _array(u)).tolist()
+            limited = True
+            self.n_torque_limited += 1
+        self.n_limited += limited
+        tau = [-m if x < -m else m if x > m else x
+               for x, m in zip(tau_cmd, self.tau_max, strict=True)]
+        return u, tau_cmd, tau, limited
+
+    def _within_torque(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray,
+                       previous: np.ndarray) -> list[float]:
+        """The acceleration nearest ``u`` in the command box whose torque is within limits."""
+        model, data, tau_max = self.model, self.data, self._tau_max
+        M = pin.crba(model, data, q)
+        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        h = pin.nonLinearEffects(model, data, q, dq)
+        lo = np.maximum(-self._a, previous - self._jdt)
+        hi = np.minimum(self._a, previous + self._jdt)
+        G = np.vstack([M, -M])
+        bound = np.concatenate([tau_max - h, tau_max + h])
+        n = u.size
+        for lb, ub in ((lo, hi), (-self._a, self._a)):
+            x = qpsolvers.solve_qp(np.eye(n), -u, G, bound, lb=lb, ub=ub, solver="daqp")
+            if x is not None and np.all(np.isfinite(x)):
+                return x.tolist()
+        # Nothing within the acceleration limits: the torque limits alone.
+        return np.linalg.solve(M, np.clip(M @ u + h, -tau_max, tau_max) - h).tolist()
+
+
+__all__ = ["COMMAND_MARGIN", "JointTorqueControl"]
