@@ -5,6 +5,8 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from controllers import (
     SUPPORTED_SOLVERS,
@@ -406,3 +408,27 @@ def test_fused_controller_equals_the_plain_one(robot, cartesian_rows):
         assert b.position_error == a.position_error
         q = a.q_next
     assert 0 < fused.n_shortcut < fused.n_steps == plain.n_steps == 300
+
+
+@settings(max_examples=200, deadline=None)
+@given(quat=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
+           lambda x: np.linalg.norm(x) > 0.1),
+       noise=st.lists(st.floats(-1.0, 1.0), min_size=9, max_size=9),
+       scale=st.floats(0.0, 1e-5), reflect=st.booleans())
+def test_rotation_validation_drawn(quat, noise, scale, reflect):
+    """as_rotation_matrix accepts exactly the matrices within 1e-6 of orthonormal with det > 0
+    (checked independently with numpy)."""
+    from scipy.spatial.transform import Rotation
+
+    from controllers.validation import as_rotation_matrix
+
+    R = Rotation.from_quat(quat).as_matrix() + scale * np.reshape(noise, (3, 3))
+    if reflect:
+        R = R @ np.diag([1.0, 1.0, -1.0])
+    residual = np.abs(R @ R.T - np.eye(3)).max()
+    valid = residual < 1e-6 and np.linalg.det(R) > 0
+    if valid:
+        np.testing.assert_array_equal(as_rotation_matrix(R, "R"), R)
+    else:
+        with pytest.raises(InvalidConfigurationError, match="rotation"):
+            as_rotation_matrix(R, "R")

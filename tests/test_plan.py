@@ -6,6 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
 from scipy.spatial.transform import Rotation
 
 from executor.errors import PlanError
@@ -85,6 +88,41 @@ def test_file_round_trip_is_exact(tmp_path, suffix, oriented):
     else:
         assert back.orientation is None
     assert back.source == str(path)
+
+
+@st.composite
+def plans(draw) -> Plan:
+    """Any valid plan: 2-30 strictly increasing times, finite positions, optionally unit
+    quaternions (drawn, so that a failure shrinks to the smallest plan that shows it)."""
+    n = draw(st.integers(2, 30))
+    steps = draw(hnp.arrays(float, n - 1, elements=st.floats(1e-3, 10.0)))
+    t0 = draw(st.floats(-100.0, 100.0))
+    t = t0 + np.concatenate([[0.0], np.cumsum(steps)])
+    if np.any(np.diff(t) <= 0):  # absorbed by rounding at a large t0
+        t = t0 + np.arange(n, dtype=float)
+    position = draw(hnp.arrays(float, (n, 3), elements=st.floats(-5.0, 5.0)))
+    orientation = None
+    if draw(st.booleans()):
+        raw = draw(hnp.arrays(float, (n, 4), elements=st.floats(-1.0, 1.0)))
+        raw[np.linalg.norm(raw, axis=1) < 1e-3] = [0.0, 0.0, 0.0, 1.0]
+        orientation = raw / np.linalg.norm(raw, axis=1, keepdims=True)
+    return Plan(t, position, orientation)
+
+
+@settings(max_examples=60, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(plan=plans(), suffix=st.sampled_from([".csv", ".npz"]))
+def test_any_plan_round_trips_exactly(tmp_path, plan, suffix):
+    path = tmp_path / f"plan{suffix}"
+    (plan.to_csv if suffix == ".csv" else plan.to_npz)(path)
+    back = load_plan(path)
+    np.testing.assert_array_equal(back.t, plan.t)
+    np.testing.assert_array_equal(back.position, plan.position)
+    if plan.orientation is None:
+        assert back.orientation is None
+    else:
+        # Re-normalized on loading: equal to the last bit or within one rounding.
+        np.testing.assert_allclose(back.orientation, plan.orientation, rtol=0, atol=4e-16)
 
 
 def test_csv_header_and_column_order(tmp_path):

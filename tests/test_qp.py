@@ -5,6 +5,8 @@ import pinocchio as pin
 import pytest
 import scipy.linalg
 import scipy.optimize
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from controllers import (
     SUPPORTED_SOLVERS,
@@ -425,3 +427,18 @@ def test_unconstrained_solution_needs_a_positive_definite_hessian():
     assert unconstrained_solution(problem) is None
     problem.P = np.diag([1.0, 2.0, 4.0])
     np.testing.assert_allclose(unconstrained_solution(problem), -np.ones(3) / [1, 2, 4])
+
+
+@settings(max_examples=200, deadline=None)
+@given(distance=st.floats(0.0, 0.5), a=st.floats(1.0, 30.0),
+       dt=st.sampled_from([5e-4, 1e-3, 2e-3]))
+def test_braking_recurrence_drawn(distance, a, dt):
+    """braking_velocity inverts the braking travel T(v) = v dt + T(v - a dt) (brute force),
+    and is the largest command that can still stop within the distance."""
+    v = float(braking_velocity(np.array([distance]), np.array([a]), dt)[0])
+    assert v >= 0.0
+    assert braking_travel(v, a, dt) <= distance + 1e-12
+    assert braking_travel(v + 1e-6, a, dt) > distance
+    if v > a * dt:
+        assert braking_travel(v, a, dt) == pytest.approx(
+            v * dt + braking_travel(v - a * dt, a, dt), abs=1e-15)

@@ -151,3 +151,15 @@ def test_runs_are_deterministic_and_noise_is_seeded(robot):
     assert runs[2].ok and runs[2].summary["tracking_max_mm"] < 1.0
     clean = execute(plan, QUICK, robot=robot)
     assert not np.array_equal(runs[0].log["q"], clean.log["q"])
+
+
+def test_stiff_gains_on_noisy_estimates_stay_within_the_torque_limits(robot):
+    """Stiff gains on noisy estimates ask for more than the wrist joints' 12 N m: the commands
+    are cut to the torque limits (and counted), the torque never exceeds them."""
+    settings = replace(QUICK, kp=9e4, kd=600.0, measurement_noise_std=2e-5, seed=3)
+    result = execute(tiny_plan(), settings, robot=robot)
+    s, log, lim = result.summary, result.log, robot.limits
+    assert s["n_command_limited_ticks"] > 0
+    assert s["torque_demand_peak_ratio"] <= 1.0 + 1e-9 and s["limit_violations"]["torque"] == 0
+    np.testing.assert_array_equal(log["tau"], np.clip(log["tau_cmd"], -lim.tau_max,
+                                                      lim.tau_max))
