@@ -28,6 +28,7 @@ ask for. A tick at which ``u != u*`` is counted (``command_limited`` in the log)
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -40,8 +41,9 @@ _array = np.array
 _rnea = pin.rnea
 #: Fraction of the acceleration, jerk and velocity limits the commands are kept below: it covers
 #: the difference between the model's acceleration at the estimated state and the plant's at the
-#: true one (0.4 % measured at 3 mrad of encoder noise; docs/design.md, "Executor: brake").
-COMMAND_MARGIN = 0.01
+#: true one (up to 1.25 % measured with 1-3 mrad of encoder noise and the command held at its
+#: bound; docs/design.md, "Executor: brake").
+COMMAND_MARGIN = 0.02
 
 
 class JointTorqueControl:
@@ -112,40 +114,42 @@ class JointTorqueControl:
         for qj, vj, rj, wj, nj, pj, (a, jdt, near, v_dt) in zip(
                 q, dq, q_ref, dq_ref, dq_next, self.u, self._joints, strict=True):
             want = (nj - wj) * inv_dt + kp * (rj - qj) + kd * (wj - vj)
-            hi, lo = pj + jdt, pj - jdt
-            if hi > a:
-                hi = a
-            if lo < -a:
-                lo = -a
+            # Comparisons, not min/max: a NaN fails them all and stays NaN (then the plant
+            # refuses the torque: simulation_error).
+            x = want
+            if x > pj + jdt:    # jerk
+                x = pj + jdt
+            elif x < pj - jdt:
+                x = pj - jdt
+            if x > a:           # acceleration
+                x = a
+            elif x < -a:
+                x = -a
             if vj > near or vj < -near:
                 # Within a_max dt of the velocity limit: keep the next velocity inside, as far
-                # as the box allows (beyond it already, brake as hard as allowed).
+                # as the acceleration and jerk allow (beyond it already, brake as hard as that).
+                hi, lo = min(a, pj + jdt), max(-a, pj - jdt)
                 top, bottom = v_dt - vj * inv_dt, -v_dt - vj * inv_dt
-                if top < hi:
-                    hi = top if top > lo else lo
-                if bottom > lo:
-                    lo = bottom if bottom < hi else hi
-            # Comparisons, not min/max: a NaN fails both and stays NaN (then the plant refuses
-            # the torque: simulation_error).
-            if want > hi:
-                u.append(hi)
+                if x > top:
+                    x = top if top > lo else lo
+                elif x < bottom:
+                    x = bottom if bottom < hi else hi
+            if x != want:
                 limited = True
-            elif want < lo:
-                u.append(lo)
-                limited = True
-            else:
-                u.append(want)
+            u.append(x)
         previous, self.u = self.u, u
         q_arr, dq_arr = _array(q), _array(dq)
         tau_cmd = _rnea(self.model, self.data, q_arr, dq_arr, _array(u)).tolist()
-        if any(x > m or x < -m for x, m in zip(tau_cmd, self.tau_max, strict=True)):
+        tau = [-m if x < -m else m if x > m else x
+               for x, m in zip(tau_cmd, self.tau_max, strict=True)]
+        if tau != tau_cmd and all(map(math.isfinite, tau_cmd)):
             u = self.u = self._within_torque(q_arr, dq_arr, np.array(u), np.array(previous))
             tau_cmd = _rnea(self.model, self.data, q_arr, dq_arr, _array(u)).tolist()
+            tau = [-m if x < -m else m if x > m else x
+                   for x, m in zip(tau_cmd, self.tau_max, strict=True)]
             limited = True
             self.n_torque_limited += 1
         self.n_limited += limited
-        tau = [-m if x < -m else m if x > m else x
-               for x, m in zip(tau_cmd, self.tau_max, strict=True)]
         return u, tau_cmd, tau, limited
 
     def _within_torque(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray,

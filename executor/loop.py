@@ -261,10 +261,8 @@ class ControlLoop:
         pos, vel, acc = state.shaped
         rec.write_tick(i, [*pos, *vel, *acc, *state.q_true, *state.dq_true, *state.q,
                            *state.dq, *state.q_ref, *command[1], *state.u, *state.tau_cmd,
-                           *applied, state.qp_us, state.tick_us])
-        rec.phase[i], rec.qp_status[i] = state.phase, state.qp_status
-        rec.shaping_limited[i], rec.command_limited[i] = (state.shaping_limited,
-                                                          state.command_limited)
+                           *applied, state.qp_us, state.tick_us, state.phase, state.qp_status,
+                           state.shaping_limited, state.command_limited])
         rec.n = i + 1
         if self.parts is not None and rec.n - rec.n_completed > CHUNK_TICKS:
             start = rec.n_completed

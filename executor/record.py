@@ -37,6 +37,7 @@ def complete_rows(rec: RunRecorder, setup: RunSetup, n_settle: int, stop: int) -
     start = rec.n_completed
     if stop <= start:
         return
+    rec.settle_codes(start, stop)
     ref, robot = setup.reference, setup.robot
     dt = ref.dt
     rows = slice(start, stop)

@@ -100,6 +100,9 @@ _CATEGORIES = {"phase": PHASES, "qp_status": QP_STATUSES}
 # set one value at a time.
 TICK_FIELDS = ("shaped_pos", "shaped_vel", "shaped_acc", "q", "dq", "q_est", "dq_est", "q_cmd",
                "dq_cmd", "ddq_cmd", "tau_cmd", "tau", "qp_solve_us", "tick_us")
+# The integer codes and flags close a tick's row as floats (one copy writes them with the rest);
+# :meth:`RunRecorder.settle_codes` moves them into their typed arrays.
+CODE_FIELDS = ("phase", "qp_status", "shaping_limited", "command_limited")
 
 
 def column_units() -> dict[str, str]:
@@ -134,7 +137,8 @@ class RunRecorder:
 
     def __init__(self, capacity: int) -> None:
         self.capacity = int(capacity)
-        self.tick_width = sum(max(FIELD_BY_NAME[name].width, 1) for name in TICK_FIELDS)
+        self.tick_width = (sum(max(FIELD_BY_NAME[name].width, 1) for name in TICK_FIELDS)
+                           + len(CODE_FIELDS))
         self._ticks = np.zeros((self.capacity, self.tick_width))
         # One C call writes a whole row from Python floats: ~2 µs for the ~80 values of a tick,
         # against ~1 µs per field for numpy row assignments.
@@ -150,6 +154,7 @@ class RunRecorder:
             else:
                 shape = (self.capacity,) if f.width == 0 else (self.capacity, f.width)
                 self.arrays[f.name] = np.zeros(shape, dtype=f.dtype)
+        self._codes = self._ticks[:, column:column + len(CODE_FIELDS)]
         self.__dict__.update(self.arrays)
         self.n = self.n_completed = 0
         self.final_dq: list[float] | None = None
@@ -157,7 +162,8 @@ class RunRecorder:
     @staticmethod
     def bytes_per_tick() -> int:
         """Memory one recorded tick takes (bytes)."""
-        return sum(max(f.width, 1) * np.dtype(f.dtype).itemsize for f in FIELDS)
+        return (sum(max(f.width, 1) * np.dtype(f.dtype).itemsize for f in FIELDS)
+                + 8 * len(CODE_FIELDS))
 
     def write_tick(self, i: int, values: Sequence[float]) -> None:
         """Fill row ``i`` of all :data:`TICK_FIELDS` at once.
@@ -168,7 +174,7 @@ class RunRecorder:
             Tick index, ``0 <= i < capacity``.
         values : sequence of float, length ``tick_width``
             The fields' values concatenated in :data:`TICK_FIELDS` order (3-vectors, 7-vectors,
-            then the two scalars).
+            then the two scalars), then the :data:`CODE_FIELDS` codes as numbers.
 
         Raises
         ------
@@ -182,6 +188,11 @@ class RunRecorder:
         except struct.error as exc:
             raise ValueError(f"a tick row has {self.tick_width} values, got {len(values)}"
                              ) from exc
+
+    def settle_codes(self, start: int, stop: int) -> None:
+        """Copy the codes of rows ``start:stop`` from the tick rows into their typed arrays."""
+        for j, name in enumerate(CODE_FIELDS):
+            self.arrays[name][start:stop] = self._codes[start:stop, j]
 
     def log(self, start: int = 0, stop: int | None = None) -> RunLog:
         """Rows ``start:stop`` (default all filled rows) as a :class:`RunLog` (views, no copy)."""
@@ -321,6 +332,6 @@ def _json_default(value: object) -> object:
     raise TypeError(f"not JSON serializable: {type(value).__name__}")
 
 
-__all__ = ["FIELDS", "FIELD_BY_NAME", "LOG_FILE", "PARTS_DIR", "PHASES", "QP_STATUSES",
-           "TICK_FIELDS", "Field", "LogParts", "RunLog", "RunRecorder", "atomic_path",
-           "column_units", "write_json", "write_log"]
+__all__ = ["CODE_FIELDS", "FIELDS", "FIELD_BY_NAME", "LOG_FILE", "PARTS_DIR", "PHASES",
+           "QP_STATUSES", "TICK_FIELDS", "Field", "LogParts", "RunLog", "RunRecorder",
+           "atomic_path", "column_units", "write_json", "write_log"]

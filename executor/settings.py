@@ -80,7 +80,7 @@ class ExecutorSettings:
     max_deviation_m : float
         Largest distance between the executed TCP and the (time-scaled) plan for a run to count
         as ``ok`` (m), in (0, 1]; beyond it the run ends ``deviated`` (docs/design.md,
-        "Executor: honest status").
+        "Executor: honest status and collisions").
     kp, kd : float
         Computed-torque gains (1/s^2, 1/s); the default is critically damped at 30 rad/s.
     time_scaling : bool

@@ -10,6 +10,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from executor.runlog import (
+    CODE_FIELDS,
     FIELD_BY_NAME,
     FIELDS,
     TICK_FIELDS,
@@ -35,7 +36,8 @@ def filled_recorder(n: int, seed: int = 5) -> RunRecorder:
 
 def test_recorder_rows_fill_the_per_field_arrays(tmp_path):
     rec = RunRecorder(4)
-    assert rec.tick_width == sum(max(FIELD_BY_NAME[name].width, 1) for name in TICK_FIELDS)
+    assert rec.tick_width == (sum(max(FIELD_BY_NAME[name].width, 1) for name in TICK_FIELDS)
+                              + len(CODE_FIELDS))
     rng = np.random.default_rng(5)
     rows = rng.normal(size=(2, rec.tick_width))
     for i, row in enumerate(rows):
@@ -50,6 +52,11 @@ def test_recorder_rows_fill_the_per_field_arrays(tmp_path):
                                       if FIELD_BY_NAME[name].width else expected[:, 0])
         column += width
     np.testing.assert_array_equal(rec.log()["q"][2], np.arange(7.0))
+    # The codes close the row and reach their typed arrays once settled.
+    rec.write_tick(2, [0.0] * (rec.tick_width - 4) + [3.0, 1.0, 1.0, 0.0])
+    rec.settle_codes(0, 3)
+    assert rec.phase[2] == 3 and rec.qp_status[2] == 1 and rec.phase.dtype == np.int8
+    assert rec.shaping_limited[2] and not rec.command_limited[2]
     with pytest.raises(ValueError, match="values"):
         rec.write_tick(3, [0.0] * (rec.tick_width - 1))
     with pytest.raises(ValueError, match="capacity"):
