@@ -16,6 +16,7 @@ from controllers.panda_description import PandaLimits
 from executor.runlog import PHASES, RunLog, atomic_path
 
 PLOT_FILES = ("path3d.png", "tracking_error.png", "acceleration.png")
+# Shaded backgrounds: settle and finish grey, braking (stop) red.
 _PHASE_COLOURS = {"settle": "0.92", "finish": "0.92", "stop": "#f6d5d5"}
 
 
@@ -79,6 +80,11 @@ def _error_figure(log: RunLog, summary: dict) -> Figure:
             color="tab:blue", lw=1.0, ls=":", label="shaped - planned")
     ax.plot(t, 1e3 * np.linalg.norm(log["tcp_pos"] - log["shaped_pos"], axis=1),
             color="tab:green", lw=0.8, label="executed - shaped")
+    tolerance = (summary.get("deviation") or {}).get("tolerance_mm")
+    if tolerance is not None and tolerance <= 3 * max(1e3 * float(log["tracking_error"].max()),
+                                                      1e-9):
+        ax.axhline(tolerance, color="k", lw=0.6, ls="--",
+                   label=f"deviation tolerance ({tolerance:.3g} mm)")
     ax.set_xlabel("t (s)")
     ax.set_ylabel("TCP position error (mm)")
     rms = summary.get("tracking_rms_mm")

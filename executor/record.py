@@ -14,6 +14,9 @@ from scipy.spatial.transform import Rotation
 from executor.prepare import RunSetup
 from executor.runlog import TRACK, RunRecorder
 
+_forward_kinematics, _frame_placement = pin.forwardKinematics, pin.updateFramePlacement
+_frame_velocity, _frame_acceleration = pin.getFrameVelocity, pin.getFrameClassicalAcceleration
+
 
 def complete_rows(rec: RunRecorder, setup: RunSetup, n_settle: int, stop: int) -> None:
     """Fill the derived fields of rows ``rec.n_completed:stop`` and advance ``n_completed``.
@@ -55,15 +58,16 @@ def complete_rows(rec: RunRecorder, setup: RunSetup, n_settle: int, stop: int) -
     rec.ddq[rows] = (nxt - rec.dq[rows]) / dt
     model, data, tcp = robot.model, robot.data, robot.tcp_frame_id
     world = pin.LOCAL_WORLD_ALIGNED
-    rotations = np.empty((stop - start, 3, 3))
-    position, velocity, acceleration = rec.tcp_pos, rec.tcp_vel, rec.tcp_acc
-    for j, i in enumerate(range(start, stop)):
-        pin.forwardKinematics(model, data, rec.q[i], rec.dq[i], rec.ddq[i])
-        placement = pin.updateFramePlacement(model, data, tcp)
-        position[i] = placement.translation
-        rotations[j] = placement.rotation
-        velocity[i] = pin.getFrameVelocity(model, data, tcp, world).linear
-        acceleration[i] = pin.getFrameClassicalAcceleration(model, data, tcp, world).linear
+    placements = np.empty((stop - start, 4, 4))
+    velocity, acceleration = rec.tcp_vel[rows], rec.tcp_acc[rows]
+    for j, (q, dq, ddq) in enumerate(zip(rec.q[rows], rec.dq[rows], rec.ddq[rows],
+                                         strict=True)):
+        _forward_kinematics(model, data, q, dq, ddq)
+        placements[j] = _frame_placement(model, data, tcp).homogeneous
+        velocity[j] = _frame_velocity(model, data, tcp, world).linear
+        acceleration[j] = _frame_acceleration(model, data, tcp, world).linear
+    rec.tcp_pos[rows] = placements[:, :3, 3]
+    rotations = placements[:, :3, :3]
     rec.tracking_error[rows] = np.linalg.norm(rec.tcp_pos[rows] - rec.ref_pos[rows], axis=1)
     executed = Rotation.from_matrix(rotations)
     target = (Rotation.from_matrix(setup.hold_rotation) if setup.rotations is None
