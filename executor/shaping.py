@@ -48,7 +48,7 @@ class ShapedState:
     limited: bool
 
 
-def _holdable_targets(velocity: np.ndarray, acceleration: np.ndarray, v_box: float,
+def holdable_targets(velocity: np.ndarray, acceleration: np.ndarray, v_box: float,
                       a_box: float, j_box: float) -> tuple[np.ndarray, np.ndarray]:
     """Clip reference velocities and accelerations to target states ruckig accepts.
 
@@ -128,7 +128,7 @@ class CartesianShaper:
         # Ruckig takes lists; converting once here saves most of the per-tick overhead. It also
         # refuses targets beyond its limits: such a reference is shaped (limited) anyway, and
         # clipping its velocity and acceleration only changes the junction planned to it.
-        velocity, acceleration = _holdable_targets(reference.velocity, reference.acceleration,
+        velocity, acceleration = holdable_targets(reference.velocity, reference.acceleration,
                                                    v_box, a_box, j_box)
         self._targets = (reference.position.tolist(), velocity.tolist(), acceleration.tolist())
         for inp in (self._inp, self._probe):
@@ -329,4 +329,4 @@ def _probe_tolerance(n_ticks: int, dt: float) -> float:
     return n_ticks * dt * (1.0 + _DURATION_RTOL)
 
 
-__all__ = ["CartesianShaper", "ShapedState"]
+__all__ = ["CartesianShaper", "ShapedState", "holdable_targets"]

@@ -186,23 +186,26 @@ def test_a_visual_only_box_is_no_obstacle(robot):
     assert result.ok
 
 
-def test_sigint_brakes_the_arm_and_the_run_is_written_interrupted(robot, tmp_path,
-                                                                 monkeypatch):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_brakes_the_arm_and_the_run_is_written_interrupted(robot, tmp_path,
+                                                                    monkeypatch, signum):
     original = PandaSim.step
 
     def step(self, torques):
         if self.n_steps == 400:
-            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signum)
         return original(self, torques)
 
     monkeypatch.setattr(PandaSim, "step", step)
     result = execute(short_plan(), QUICK, tmp_path / "run", robot=robot)
-    assert result.status == "interrupted" and "SIGINT" in result.summary["message"]
+    assert result.status == "interrupted"
+    assert signal.Signals(signum).name in result.summary["message"]
     assert_stopped_within_limits(result)
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["complete"] is True
     # The handlers are restored afterwards.
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
 
 
 def test_watchdog_thresholds(robot):

@@ -219,13 +219,13 @@ def test_binding_limits_without_time_scaling_are_shaped_not_refused():
 
 
 def test_holdable_targets_respect_the_velocity_reachable_under_jerk():
-    from executor.shaping import _holdable_targets
+    from executor.shaping import holdable_targets
 
     rng = np.random.default_rng(0)
     v = rng.uniform(-0.2, 0.2, (500, 3))
     a = rng.uniform(-3.0, 3.0, (500, 3))
     vb, ab, jb = 0.1, 2.0, 20.0
-    vc, ac = _holdable_targets(v, a, vb, ab, jb)
+    vc, ac = holdable_targets(v, a, vb, ab, jb)
     assert np.all(np.abs(vc) <= vb) and np.all(np.abs(ac) <= ab)
     # Velocity change while the acceleration ramps to or from zero at the jerk limit.
     assert np.all(np.abs(vc) + ac**2 / (2 * jb) <= vb * (1 + 1e-9))
