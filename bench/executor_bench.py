@@ -149,8 +149,9 @@ def tick_split(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
     saved = (execution_module.make_plant, execution_module.FusedDiffIKController,
              execution_module.CartesianShaper)
 
-    def make_plant(name, urdf, joints, rate, gui, scene):
-        return sim_cls(urdf, joints, rate, gui, scene)
+    def make_plant(settings, robot):
+        return sim_cls(robot.urdf_path, robot.joint_names, settings.rate_hz, settings.gui,
+                       settings.scene)
 
     execution_module.make_plant = make_plant
     execution_module.FusedDiffIKController = _timed(FusedDiffIKController, "step", bucket, "qp")

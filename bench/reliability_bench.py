@@ -46,6 +46,7 @@ sys.path.insert(0, str(ROOT))
 
 import pandas as pd  # noqa: E402
 from joblib import Parallel, delayed  # noqa: E402
+from tqdm import tqdm  # noqa: E402
 
 import executor.execution as execution_module  # noqa: E402
 from controllers.diffik_fused import FusedDiffIKController  # noqa: E402
@@ -283,8 +284,11 @@ def main(argv: list[str] | None = None) -> dict:
 
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as root:
-        records = Parallel(n_jobs=args.jobs)(delayed(worker)(c, root) for c in cases)
-        records += [sigint_cli(i, root, args.seed + i) for i in range(args.cli_runs)]
+        runs = Parallel(n_jobs=args.jobs, return_as="generator")(
+            delayed(worker)(c, root) for c in cases)
+        records = list(tqdm(runs, total=len(cases), desc="runs", unit="run"))
+        records += [sigint_cli(i, root, args.seed + i)
+                    for i in tqdm(range(args.cli_runs), desc="interrupted processes")]
     elapsed = time.perf_counter() - t0
     statuses = collections.Counter(r["status"] for r in records)
     by_kind: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)

@@ -158,8 +158,7 @@ def _run(plan: Plan, settings: ExecutorSettings, setup: RunSetup, recorder: RunR
     if setup.scaling.factor > 1.0:
         logger.warning("%s: %s", plan.source, setup.scaling.describe())
     robot = setup.robot
-    with make_plant(settings.plant, robot.urdf_path, robot.joint_names, settings.rate_hz,
-                    settings.gui, settings.scene) as plant:
+    with make_plant(settings, robot) as plant:
         estimator = make_estimator(settings.measurement_noise_std, settings.estimator_accel_std,
                                    settings.dt, np.random.default_rng(settings.seed), robot.nq)
         controller = FusedDiffIKController(robot, ik_settings)

@@ -11,47 +11,43 @@ A plant that differs from the model implements :class:`executor.plant.Plant` and
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
-from typing import Any
+from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 from executor.plant import Plant
 from executor.sim import PandaSim
 
-
-def _ideal(urdf_path: Path, joint_names: Sequence[str], rate_hz: float, gui: bool,
-           scene: Sequence[Mapping[str, Any]]) -> Plant:
-    return PandaSim(urdf_path, joint_names, rate_hz, gui, scene)
-
-
-#: ``name -> factory(urdf_path, joint_names, rate_hz, gui, scene)``.
-PLANTS: dict[str, Callable[..., Plant]] = {"ideal": _ideal}
+if TYPE_CHECKING:
+    from controllers.panda import PandaModel
+    from executor.settings import ExecutorSettings
 
 
-def make_plant(name: str, urdf_path: Path, joint_names: Sequence[str], rate_hz: float,
-               gui: bool = False, scene: Sequence[Mapping[str, Any]] = ()) -> Plant:
-    """Build the plant ``name`` of :data:`PLANTS`.
+def _ideal(settings: ExecutorSettings, robot: PandaModel) -> Plant:
+    return PandaSim(robot.urdf_path, robot.joint_names, settings.rate_hz, settings.gui,
+                    settings.scene)
+
+
+#: ``name -> factory(settings, robot)``: a factory reads what it needs from the run's settings
+#: (rate, GUI, scene, its own parameters) and the controller's model (URDF, joint names).
+PLANTS: dict[str, Callable[[ExecutorSettings, PandaModel], Plant]] = {"ideal": _ideal}
+
+
+def make_plant(settings: ExecutorSettings, robot: PandaModel) -> Plant:
+    """Build the plant ``settings.plant`` of :data:`PLANTS` for a run.
 
     Parameters
     ----------
-    name : str
-    urdf_path : pathlib.Path
-        The controller's URDF (a plant may load another).
-    joint_names : sequence of str
-        Arm joints in the controller's order.
-    rate_hz : float
-        Step rate (Hz).
-    gui : bool
-        Show the simulator's GUI.
-    scene : sequence of dict
-        Static boxes (:class:`executor.sim.SceneBox`).
+    settings : ExecutorSettings
+        The run's settings (``plant``, ``rate_hz``, ``gui``, ``scene``).
+    robot : PandaModel
+        The controller's model: its URDF and joint order (a plant may load another URDF).
 
     Raises
     ------
     KeyError
-        If ``name`` is not in :data:`PLANTS` (settings check names before this).
+        If ``settings.plant`` is not in :data:`PLANTS` (settings check names before this).
     """
-    return PLANTS[name](urdf_path, joint_names, rate_hz, gui, scene)
+    return PLANTS[settings.plant](settings, robot)
 
 
 __all__ = ["PLANTS", "make_plant"]

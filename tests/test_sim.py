@@ -64,7 +64,9 @@ def test_sim_step_takes_lists_returns_the_applied_torques_and_rejects_bad_ones(r
 
 def test_the_ideal_plant_is_a_plant_and_says_so(robot):
     assert set(PLANTS) >= {"ideal"}
-    with make_plant("ideal", robot.urdf_path, robot.joint_names, 500.0) as plant:
+    from executor.settings import ExecutorSettings
+
+    with make_plant(ExecutorSettings(rate_hz=500.0), robot) as plant:
         assert isinstance(plant, Plant) and plant.dt == pytest.approx(2e-3)
         assert plant.description["name"] == "ideal" and plant.description["rate_hz"] == 500.0
         assert not plant.touchable and plant.contacts() == [] and plant.clearance(1.0) is None
