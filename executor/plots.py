@@ -18,6 +18,8 @@ from executor.runlog import PHASES, RunLog, atomic_path
 PLOT_FILES = ("path3d.png", "tracking_error.png", "acceleration.png")
 # Shaded backgrounds: settle and finish grey, braking (stop) red.
 _PHASE_COLOURS = {"settle": "0.92", "finish": "0.92", "stop": "#f6d5d5"}
+_PHASE_LABELS = {"settle": "settle / finish (held)", "finish": "settle / finish (held)",
+                 "stop": "braking after a fault"}
 
 
 def write_plots(out: Path, log: RunLog, summary: dict, limits: PandaLimits) -> list[Path]:
@@ -124,8 +126,13 @@ def _acceleration_figure(log: RunLog, title: str, limits: PandaLimits) -> Figure
 
 
 def _shade_phases(ax, log: RunLog) -> None:
+    """Shade the settle and finish phases grey and braking red, labelled for the legend."""
     t, phase = log["t"], log["phase"]
+    labelled = set()
     for name, colour in _PHASE_COLOURS.items():
         mask = phase == PHASES.index(name)
         if mask.any():
-            ax.axvspan(t[mask].min(), t[mask].max(), color=colour, lw=0, zorder=0)
+            label = _PHASE_LABELS[name]
+            ax.axvspan(t[mask].min(), t[mask].max(), color=colour, lw=0, zorder=0,
+                       label=None if label in labelled else label)
+            labelled.add(label)
