@@ -410,7 +410,7 @@ def test_fused_controller_equals_the_plain_one(robot, cartesian_rows):
     assert 0 < fused.n_shortcut < fused.n_steps == plain.n_steps == 300
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(quat=st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
            lambda x: np.linalg.norm(x) > 0.1),
        noise=st.lists(st.floats(-1.0, 1.0), min_size=9, max_size=9),

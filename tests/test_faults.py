@@ -197,6 +197,7 @@ def test_a_signal_brakes_the_arm_and_the_run_is_written_interrupted(robot, tmp_p
         return original(self, torques)
 
     monkeypatch.setattr(PandaSim, "step", step)
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     result = execute(short_plan(), QUICK, tmp_path / "run", robot=robot)
     assert result.status == "interrupted"
     assert signal.Signals(signum).name in result.summary["message"]
@@ -204,8 +205,7 @@ def test_a_signal_brakes_the_arm_and_the_run_is_written_interrupted(robot, tmp_p
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["complete"] is True
     # The handlers are restored afterwards.
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before
 
 
 def test_watchdog_thresholds(robot):
@@ -232,7 +232,7 @@ def test_watchdog_thresholds(robot):
     assert dog.check(p, p, near, [-v for v in dq]) is None  # moving away from the limit
 
 
-@settings(max_examples=60, deadline=None)
+@settings(max_examples=60, deadline=None, derandomize=True)
 @given(joint=st.integers(0, 6), speed=st.floats(0.05, 1.0), acc=st.floats(-1.0, 1.0))
 def test_watchdog_stop_bound_covers_the_brake(robot, joint, speed, acc):
     """The watchdog's stop distance bounds the distance the brake needs at its fraction of the

@@ -16,7 +16,7 @@ unit = st.floats(-1.0, 1.0, allow_nan=False)
 vectors = st.lists(unit, min_size=7, max_size=7)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=300, deadline=None, derandomize=True)
 @given(q=vectors, dq=vectors, q_ref=vectors, dq_ref=vectors, dq_next=vectors, prev=vectors,
        over=st.floats(0.0, 1.2))
 def test_commands_keep_acceleration_jerk_velocity_and_torque_limits(robot, q, dq, q_ref,

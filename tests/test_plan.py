@@ -109,7 +109,7 @@ def plans(draw) -> Plan:
     return Plan(t, position, orientation)
 
 
-@settings(max_examples=60, deadline=None,
+@settings(max_examples=60, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(plan=plans(), suffix=st.sampled_from([".csv", ".npz"]))
 def test_any_plan_round_trips_exactly(tmp_path, plan, suffix):

@@ -429,7 +429,7 @@ def test_unconstrained_solution_needs_a_positive_definite_hessian():
     np.testing.assert_allclose(unconstrained_solution(problem), -np.ones(3) / [1, 2, 4])
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=200, deadline=None, derandomize=True)
 @given(distance=st.floats(0.0, 0.5), a=st.floats(1.0, 30.0),
        dt=st.sampled_from([5e-4, 1e-3, 2e-3]))
 def test_braking_recurrence_drawn(distance, a, dt):
