@@ -2,6 +2,9 @@
 
 Measured in one process, in alternating rounds so that the machine's load hits all alike:
 
+Wall-clock figures are reported with their CPU-time twins (``*_cpu``), which other processes
+preempting this one do not inflate.
+
 - the baseline: the bare simulator (``PandaSim.step`` + ``PandaSim.state``: PyBullet's torque
   command, step and joint readout, what the loop pays for the plant) holding the arm under
   gravity-compensating torques;
@@ -198,6 +201,9 @@ def main(argv: list[str] | None = None) -> dict:
     pink_tick_us = float(np.median([1e6 * p["wall_s"] / p["n_ticks"] for p in pinks]))
     vs_pink = rtf / pink_rtf
     tick_vs_step = tick_us / baseline_us
+    # The same in process CPU time, which other processes preempting this one do not inflate.
+    tick_cpu_us = float(np.median([1e6 * r["cpu_time_s"] / n for r in ours]))
+    pink_tick_cpu_us = float(np.median([1e6 * p["cpu_s"] / p["n_ticks"] for p in pinks]))
     report = {
         "benchmark": "executor closed loop, shipped circle (9 s), 1 kHz, DAQP",
         "status": s["status"],
@@ -215,11 +221,15 @@ def main(argv: list[str] | None = None) -> dict:
                                     2),
         "baseline_sim_step_us_median": round(baseline_us, 2),
         "loop_tick_vs_sim_step_ratio": round(tick_vs_step, 3),
+        "loop_tick_cpu_us": round(tick_cpu_us, 2),
+        "loop_tick_cpu_vs_sim_step_ratio": round(tick_cpu_us / baseline_us, 3),
         "pink_loop": {"real_time_factor": round(pink_rtf, 3),
                       "loop_tick_us": round(pink_tick_us, 2),
                       "tracking_rms_mm": round(pinks[0]["tracking_rms_mm"], 4),
-                      "tick_vs_sim_step_ratio": round(pink_tick_us / baseline_us, 3)},
+                      "tick_vs_sim_step_ratio": round(pink_tick_us / baseline_us, 3),
+                      "loop_tick_cpu_us": round(pink_tick_cpu_us, 2)},
         "ours_vs_pink_real_time_factor_ratio": round(vs_pink, 3),
+        "ours_vs_pink_real_time_factor_ratio_cpu": round(pink_tick_cpu_us / tick_cpu_us, 3),
         "tick_split_us": split,
         "split_vs_sim_step_ratio": {key.removesuffix("_us"): round(value / baseline_us, 3)
                                     for key, value in split.items()},
