@@ -4,8 +4,10 @@ Used by tests/test_readme.py. Nothing here lists the README's commands; they are
 its fenced code blocks, so a command added to the README is tested with no change here:
 
 - ``bash``/``sh``/``shell``/``console`` blocks give one example per command line (backslash
-  continuations joined, ``#`` comments dropped); ``make TARGET`` gives the recipe lines of
-  the target as ``make -n`` prints them, so ``make run`` is tested as what it runs;
+  continuations joined, ``#`` comments dropped; a comment line just above a command that says
+  "exit status N" makes N its expected exit status, 0 otherwise); ``make TARGET`` gives the
+  recipe lines of the target as ``make -n`` prints them, so ``make run`` is tested as what it
+  runs;
 - ``python`` blocks are one example each, run in order in one namespace ("continuing the
   example above").
 
@@ -43,6 +45,7 @@ SHRINK = {
 #: ``python -m scenarios`` commands that execute plans on the simulated arm or repeat a learning
 #: experiment many times (each takes ten seconds or more).
 SLOW_COMMANDS = ("batch", "tune", "render", "reps", "msa-table")
+_EXIT_STATUS = re.compile(r"exit status (\d)")
 _FENCE = re.compile(r"^```([\w+-]*)[^\n]*\n(.*?)^```", re.S | re.M)
 
 
@@ -65,7 +68,10 @@ class Example:
     skip : str
         Why it is not run ("" when it is).
     outputs : tuple of str
-        Paths it writes (its ``--out``), checked after it runs.
+        Paths it writes (its ``--out``), checked after it runs (not for bad input, status 2,
+        where nothing may be written).
+    exit_status : int
+        The exit status the README says the command ends with (0 unless it says otherwise).
     needs : tuple of int
         Indices of earlier examples that write what it reads.
     """
@@ -80,6 +86,7 @@ class Example:
     skip: str = ""
     outputs: tuple[str, ...] = ()
     needs: tuple[int, ...] = field(default=())
+    exit_status: int = 0
 
     @property
     def label(self) -> str:
@@ -105,20 +112,30 @@ def examples(readme: Path = README) -> list[Example]:
     found: list[Example] = []
     for language, code, line in code_blocks(readme.read_text()):
         if language in SHELL_LANGUAGES:
-            for text in command_lines(code):
-                found += [_shell(recipe, line, text) for recipe in _expand_make(text)]
+            for text, status in command_lines(code):
+                found += [replace(_shell(recipe, line, text), exit_status=status)
+                          for recipe in _expand_make(text)]
         elif language == "python":
             found.append(Example("python", code, line))
     return plan(found)
 
 
-def command_lines(code: str) -> list[str]:
-    """The command lines of a shell block: continuations joined, comments and blanks dropped."""
-    lines = []
+def command_lines(code: str) -> list[tuple[str, int]]:
+    """The command lines of a shell block with their expected exit status.
+
+    Continuations are joined, comments and blanks dropped; a comment line right above a command
+    that says "exit status N" sets N (0 otherwise).
+    """
+    lines, status = [], 0
     for text in code.replace("\\\n", " ").splitlines():
+        if text.lstrip().startswith("#"):
+            said = _EXIT_STATUS.search(text)
+            status = int(said.group(1)) if said else status
+            continue
         words = shlex.split(text, comments=True)
         if words:
-            lines.append(shlex.join(words))
+            lines.append((shlex.join(words), status))
+        status = 0
     return lines
 
 

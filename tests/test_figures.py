@@ -18,7 +18,7 @@ import optuna
 import pytest
 from matplotlib.figure import Figure
 
-from executor.loop import execute
+from executor.execution import execute
 from executor.plan import Plan
 from executor.settings import ExecutorSettings
 from model import WritheProMP

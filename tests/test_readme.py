@@ -3,8 +3,9 @@
 tests/readme_examples.py parses the README and plans each example (what it needs, whether it
 is slow, shrunk or skipped by design, and why). Here each runs in a fresh copy of the
 repository (no ``runs/``, no ``.venv``), commands with this interpreter in place of
-``.venv/bin/python``; a command must exit 0 and leave its ``--out``, a Python block must run
-without an exception. An example first runs the earlier ones it needs, so any selection of
+``.venv/bin/python``; a command must exit with the status the README gives it (0 unless a
+comment above it says otherwise) and leave its ``--out``, a Python block must run without an
+exception. An example first runs the earlier ones it needs, so any selection of
 these tests (``-m "not slow"``, ``-k``) works.
 """
 
@@ -57,9 +58,13 @@ class Runner:
         env = {**os.environ, "MPLBACKEND": "Agg", **dict(example.env)}
         proc = subprocess.run([sys.executable, *example.argv[1:]], cwd=self.workdir, env=env,
                               capture_output=True, text=True, timeout=1200)
-        if proc.returncode != 0:
+        if proc.returncode != example.exit_status:
             tail = "\n".join((proc.stdout + proc.stderr).splitlines()[-15:])
-            return f"{example.text}: exit status {proc.returncode}\n{tail}"
+            return (f"{example.text}: exit status {proc.returncode}, the README says "
+                    f"{example.exit_status}\n{tail}")
+        if example.exit_status == 2:  # bad input: nothing may be written
+            written = [out for out in example.outputs if (self.workdir / out).exists()]
+            return f"{example.text}: bad input, yet wrote {written}" if written else ""
         missing = [out for out in example.outputs if not _written(self.workdir / out)]
         return f"{example.text}: wrote nothing at {missing}" if missing else ""
 

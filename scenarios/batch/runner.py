@@ -1,6 +1,6 @@
 """Batch rollouts: execute many Cartesian plans in parallel (joblib) or on a Ray cluster.
 
-:func:`run_batch` runs every plan through :func:`executor.loop.execute` and returns one summary
+:func:`run_batch` runs every plan through :func:`executor.execution.execute` and returns one summary
 dict per plan, in input order, whatever the backend and the number of jobs:
 
 ``"serial"``

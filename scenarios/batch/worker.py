@@ -10,7 +10,7 @@ import functools
 import logging
 
 from controllers.panda import PandaModel
-from executor.loop import execute
+from executor.execution import execute
 from executor.plan import Plan
 from executor.settings import ExecutorSettings
 

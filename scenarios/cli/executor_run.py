@@ -14,8 +14,9 @@ import textwrap
 from pathlib import Path
 
 from executor.settings import ExecutorSettings
+from executor.status import exit_code
 from scenarios.cli import values
-from scenarios.cli.contract import BAD_INPUT_ERRORS, EXIT_FAULT, EXIT_OK, report_bad_input
+from scenarios.cli.contract import BAD_INPUT_ERRORS, report_bad_input
 from scenarios.demos.files import CONTEXTS_FILE
 from scenarios.pipeline.plans import PLAN_MODES
 from scenarios.pipeline.run import MODEL_FILE, run_scenario
@@ -94,6 +95,8 @@ def add_run_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
     p.add_argument("--solver", default="daqp", choices=("daqp", "osqp", "proxqp"),
                    help="QP solver of the differential IK")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace the run folder even if it holds files no run wrote")
     p.set_defaults(func=run)
     return p
 
@@ -112,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
         done = run_scenario(scenario, args.context, args.mode, out, args.seed, args.beta,
                             ExecutorSettings(solver=args.solver), plots=not args.no_plots,
                             model=args.model,
-                            model_settings={"n_basis": args.n_basis, "n_chunks": args.n_chunks})
+                            model_settings={"n_basis": args.n_basis, "n_chunks": args.n_chunks},
+                            overwrite=args.overwrite)
     except BAD_INPUT_ERRORS as exc:
         # The executor's command line reports its own errors; these come from above it.
         return report_bad_input(exc)
@@ -123,4 +127,4 @@ def run(args: argparse.Namespace) -> int:
         value = s.get(key)
         print(f"  {key}: {value:.4g}" if isinstance(value, float) else f"  {key}: {value}")
     print(f"outputs in {out}/ (model: {out / MODEL_FILE})")
-    return EXIT_OK if done.result.ok else EXIT_FAULT
+    return exit_code(s["status"])

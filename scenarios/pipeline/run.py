@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from executor.loop import ExecutionResult, execute
+from executor.execution import ExecutionResult, execute
 from executor.plan import Plan
+from executor.runfolder import open_run_folder
 from executor.settings import ExecutorSettings
 from model import WritheProMP
 from scenarios.demos.container import Demos
@@ -120,6 +121,7 @@ def run_scenario(
     *,
     model: WritheProMP | str | Path | None = None,
     model_settings: Mapping[str, object] | None = None,
+    overwrite: bool = False,
 ) -> ScenarioRun:
     """Learn the task's model, sample one plan for ``context``, execute it and write ``out``.
 
@@ -148,6 +150,8 @@ def run_scenario(
     model_settings : mapping, optional
         ``{"n_basis": ..., "n_chunks": ...}`` over the task's model defaults (not with
         ``model``).
+    overwrite : bool
+        Replace ``out`` wholesale even if it holds files no run wrote.
     """
     if mode not in PLAN_MODES:
         raise ScenarioInputError(f"unknown mode {mode!r}; choose one of {PLAN_MODES}")
@@ -177,9 +181,13 @@ def run_scenario(
     base = settings or ExecutorSettings()
     settings = ExecutorSettings(**{**base.as_dict(), "scene": tuple(scenario.scene(ctx)),
                                    "seed": seed, "plots": plots})
-    out_dir = None if out is None else Path(out)
-    result = execute(plan, settings, out_dir)
-    if out_dir is not None:
+    if out is None:
+        return ScenarioRun(scenario, model, ctx, mode, plan, execute(plan, settings))
+    # The executor's run-folder protocol: everything is written into the staged folder, which
+    # replaces `out` only once complete (executor.runfolder).
+    with open_run_folder(out, overwrite=overwrite) as folder:
+        result = execute(plan, settings, folder)
+        out_dir = folder.path
         model.save(out_dir / MODEL_FILE)
         meta = {"scenario": None if isinstance(scenario, DemoFolder) else scenario.name,
                 "demos_folder": str(scenario.path) if isinstance(scenario, DemoFolder) else None,

@@ -1,6 +1,6 @@
 """A run folder read for a replay: the logged ticks, the planned path, the scene, the status.
 
-:func:`load_replay` reads what :func:`executor.loop.execute` wrote; :func:`frame_ticks` picks
+:func:`load_replay` reads what :func:`executor.execution.execute` wrote; :func:`frame_ticks` picks
 the ticks an animation at a given frame rate shows.
 """
 
@@ -53,7 +53,7 @@ class RunReplay:
 
 def load_replay(run_dir: str | Path, scene: Sequence[Mapping | SceneBox] | None = None
                 ) -> RunReplay:
-    """Read a run folder written by :func:`executor.loop.execute`.
+    """Read a run folder written by :func:`executor.execution.execute`.
 
     Parameters
     ----------

@@ -1,7 +1,7 @@
 """Batch rollouts: order, fault isolation, seeds, and identical results on every backend.
 
-The reference for every backend is :func:`executor.loop.execute` called directly, one plan after
-the other. Plans are a fraction of a second of simulated time; measurement noise is on so that
+The reference for every backend is :func:`executor.execution.execute` called directly, one plan
+after the other. Plans are a fraction of a second of simulated time; measurement noise is on so that
 the per-plan seeds matter.
 """
 
@@ -16,7 +16,7 @@ import pytest
 import scenarios.batch.worker as worker
 from controllers.panda import PandaModel
 from executor.errors import PlanError
-from executor.loop import execute
+from executor.execution import execute
 from executor.plan import Plan, circle_plan
 from executor.settings import ExecutorSettings
 from scenarios.batch.runner import run_batch, spawned_seed

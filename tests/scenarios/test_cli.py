@@ -19,7 +19,7 @@ import pytest
 from PIL import Image
 
 from executor import cli as executor_cli
-from executor.loop import execute
+from executor.execution import execute
 from executor.plan import Plan, circle_plan
 from executor.settings import ExecutorSettings
 from scenarios.batch.runner import spawned_seed
