@@ -1,7 +1,7 @@
 """Curvature, radius and centres of curvature of a trajectory (Eqs. (4)-(7)).
 
 kappa = |y' x y''| / |y'|^3 (Eq. (4)), R = 1 / kappa, C = y + R n (Eq. (5)) with n the unit
-principal normal: the component of y'' orthogonal to y', normalized (DESIGN.md; equal to the
+principal normal: the component of y'' orthogonal to y', normalized (docs/design.md; equal to the
 direction of Eq. (6) for a smooth curve).
 
 Two places have no finite radius: straight parts (y' x y'' = 0, R -> inf) and points at rest

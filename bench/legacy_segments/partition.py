@@ -1,7 +1,7 @@
 """Choosing the cuts: argmin of h(p) = D(p)(1 + #p/M) over subsets of candidates (Eqs. (19)-(20)).
 
 The paper enumerates the power set of the M candidates and writes Eq. (19) as an argmax; it must
-be an argmin (DESIGN.md): D is a residual and the factor ``1 + #p/M`` penalizes cuts. Because the
+be an argmin (docs/design.md): D is a residual, ``1 + #p/M`` penalizes cuts. Because the
 parts are contiguous and D is a sum over parts, the smallest D with exactly k cuts, D_k, follows
 from dynamic programming over (last cut, k), and the optimum is the best k of D_k(1 + k/M). Both
 solvers read the same table of part costs, so they are compared on the search alone; the
