@@ -8,22 +8,98 @@ the workers run :func:`scenarios.batch.worker.run_item`. Ray is imported only wh
 from __future__ import annotations
 
 import contextlib
+import logging
+import threading
+from collections import deque
 from collections.abc import Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, wait
 from typing import Any
 
 from scenarios.batch.worker import Item, crashed_summary, run_item
 from scenarios.errors import ScenarioInputError
 
-
-def run_joblib(items: list[Item], jobs: int) -> Iterator[tuple[int, dict]]:
-    from joblib import Parallel, delayed
-
-    # Unordered: the progress bar advances as runs finish; the index puts them back in order.
-    parallel = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-    return parallel(delayed(run_item)(item) for item in items)
+StopFlag = threading.Event
 
 
-def run_ray(items: list[Item], jobs: int) -> Iterator[tuple[int, dict]]:
+def run_joblib(items: list[Item], jobs: int, stop: StopFlag | None = None
+               ) -> Iterator[tuple[int, dict]]:
+    """Run ``items`` in ``jobs`` loky worker processes; a dead worker costs only its item.
+
+    When a worker process dies (SIGKILL, out of memory, a segfault in a native library), loky
+    breaks the whole pool and every execution in flight fails with it, without saying whose
+    process died. Those items are then executed again one at a time, each in a pool of its own:
+    the executions are deterministic, so a healthy one gives the same summary as it would have,
+    and the one that kills its worker again becomes a ``"crashed"`` summary. The rest of the
+    queue goes on in a fresh pool.
+
+    ``stop`` (set on SIGINT) stops submitting: the items not started yet are not yielded.
+    """
+    from joblib.externals.loky import ProcessPoolExecutor
+    from joblib.externals.loky.process_executor import BrokenProcessPool
+
+    queue = deque(items)
+    while queue and not _stopped(stop):
+        suspects: list[Item] = []
+        pool = ProcessPoolExecutor(max_workers=jobs)
+        try:
+            pending: dict[Future, Item] = {}
+            while pending or (queue and not suspects and not _stopped(stop)):
+                while queue and len(pending) < jobs and not suspects and not _stopped(stop):
+                    item = queue.popleft()
+                    pending[pool.submit(run_item, item)] = item
+                done, _ = _wait(pending, stop)
+                for future in done:
+                    item = pending.pop(future)
+                    try:
+                        yield future.result()
+                    except BrokenProcessPool:
+                        suspects.append(item)
+        finally:
+            pool.shutdown(wait=True, kill_workers=bool(suspects))
+        for item in sorted(suspects, key=lambda it: it[0]):
+            yield _run_isolated(item)
+
+
+def _run_isolated(item: Item) -> tuple[int, dict]:
+    """Execute one item in a worker process of its own; its death is a ``"crashed"`` summary."""
+    from joblib.externals.loky import ProcessPoolExecutor
+    from joblib.externals.loky.process_executor import BrokenProcessPool
+
+    pool = ProcessPoolExecutor(max_workers=1)
+    try:
+        return pool.submit(run_item, item).result()
+    except BrokenProcessPool as exc:
+        logging.getLogger(__name__).warning("batch item %d: its worker process died (%s)",
+                                            item[0], exc)
+        return crashed_summary(item, WorkerDied(f"the worker process died: {exc}"))
+    finally:
+        pool.shutdown(wait=True, kill_workers=True)
+
+
+def _wait(pending: dict[Future, Item], stop: StopFlag | None) -> tuple[set, set]:
+    """Wait for the first of ``pending``; a KeyboardInterrupt here sets ``stop`` and waits on."""
+    while True:
+        try:
+            return wait(pending, return_when=FIRST_COMPLETED)
+        except KeyboardInterrupt:
+            # The workers got the same SIGINT (one process group): they brake and return
+            # "interrupted" summaries, which are collected; nothing new is started.
+            if stop is None:
+                raise
+            stop.set()
+
+
+def _stopped(stop: StopFlag | None) -> bool:
+    return stop is not None and stop.is_set()
+
+
+class WorkerDied(RuntimeError):
+    """The process executing a batch item died before returning its summary."""
+
+
+def run_ray(items: list[Item], jobs: int, stop: StopFlag | None = None
+            ) -> Iterator[tuple[int, dict]]:
+    """Run ``items`` as Ray tasks, ``jobs`` in flight; a dead worker costs only its task."""
     ray = _import_ray()
     started = not ray.is_initialized()
     if started:
@@ -32,8 +108,8 @@ def run_ray(items: list[Item], jobs: int) -> Iterator[tuple[int, dict]]:
         remote = ray.remote(num_cpus=1)(run_item)
         pending: dict[Any, Item] = {}
         queue = list(items)
-        while queue or pending:
-            while queue and len(pending) < jobs:
+        while pending or (queue and not _stopped(stop)):
+            while queue and len(pending) < jobs and not _stopped(stop):
                 item = queue.pop(0)
                 pending[remote.remote(item)] = item
             done, _ = ray.wait(list(pending), num_returns=1)

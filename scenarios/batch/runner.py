@@ -30,7 +30,8 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -38,9 +39,12 @@ from tqdm.auto import tqdm
 
 from executor.errors import PlanError
 from executor.plan import Plan, load_plan
+from executor.runfolder import open_run_folder
 from executor.settings import ExecutorSettings
+from executor.status import INTERRUPTED
 from scenarios.batch.backends import run_joblib, run_ray
-from scenarios.batch.worker import run_item
+from scenarios.batch.tables import write_batch_table
+from scenarios.batch.worker import Item, not_run_summary, run_item
 from scenarios.errors import ScenarioInputError
 
 BACKENDS = ("joblib", "ray", "serial")
@@ -49,7 +53,8 @@ BACKENDS = ("joblib", "ray", "serial")
 def run_batch(plans: Sequence[Plan | str | Path],
               settings: ExecutorSettings | Sequence[ExecutorSettings] | None = None,
               jobs: int = 1, backend: str = "joblib", out_dir: str | Path | None = None,
-              progress: bool = True, *, spawn_seeds: bool = True) -> list[dict]:
+              progress: bool = True, *, spawn_seeds: bool = True,
+              overwrite: bool = False) -> list[dict]:
     """Execute plans in parallel and return their summaries in input order.
 
     Parameters
@@ -64,19 +69,29 @@ def run_batch(plans: Sequence[Plan | str | Path],
     backend : {"joblib", "ray", "serial"}
         Where the executions run (see the module docstring).
     out_dir : path-like, optional
-        If given, plan ``i`` writes its run folder to ``out_dir / f"run_{i:04d}"``.
+        If given, the batch folder: plan ``i`` writes its run folder to
+        ``out_dir / f"run_{i:04d}"`` and the batch ``batch.parquet`` and ``batch.csv``
+        (:func:`scenarios.batch.tables.write_batch_table`). The folder follows the executor's
+        run-folder rules (:mod:`executor.runfolder`): written in the staged sibling
+        ``out_dir.incomplete`` and swapped in once the table is written, so a killed batch leaves
+        the earlier one intact.
     progress : bool
         Show a progress bar (tqdm, on stderr).
     spawn_seeds : bool
         Give plan ``i`` the seed ``SeedSequence(seed, spawn_key=(i,))`` derived from its
         settings' seed, so rollouts with measurement noise are independent yet reproducible;
         False keeps every plan on its settings' own seed (common random numbers).
+    overwrite : bool
+        Replace ``out_dir`` wholesale even if it holds files no run wrote.
 
     Returns
     -------
     list of dict
         The executor's summary of each plan (``status``, ``tracking_rms_mm``, ``executed_msa``,
-        ...), plus ``batch_index`` and ``run_dir`` (None without ``out_dir``).
+        ...), plus ``batch_index`` and ``run_dir`` (None without ``out_dir``). An item whose
+        execution raised or whose worker process died has status ``"crashed"``; on SIGINT the
+        running items brake (status ``"interrupted"``) and the items not started yet have status
+        ``"interrupted"`` with ``complete`` False; the table is written either way.
 
     Raises
     ------
@@ -85,6 +100,9 @@ def run_batch(plans: Sequence[Plan | str | Path],
         number does not match the plans, or Ray missing for ``backend="ray"``.
     executor.errors.PlanError
         If a plan file is missing or malformed, or an item is not a plan.
+    executor.errors.RunFolderError
+        If ``out_dir`` is a file or holds foreign files (and not ``overwrite``);
+        :class:`~executor.errors.RunFolderBusyError` if another process writes it.
     """
     if backend not in BACKENDS:
         raise ScenarioInputError(f"unknown backend {backend!r}; choose one of "
@@ -98,23 +116,54 @@ def run_batch(plans: Sequence[Plan | str | Path],
     if spawn_seeds:
         settings_list = [dataclasses.replace(s, seed=spawned_seed(s.seed, i))
                          for i, s in enumerate(settings_list)]
-    root = None if out_dir is None else Path(out_dir)
+    if not plans:
+        return []
+    if out_dir is None:
+        return _execute(plans, settings_list, None, jobs, backend, progress)
+    with open_run_folder(out_dir, overwrite=overwrite, writer="scenarios.batch") as folder:
+        summaries = _execute(plans, settings_list, folder.path, jobs, backend, progress)
+        target = str(folder.target)
+        for s in summaries:
+            if s.get("run_dir") is not None:  # where the run folder is once the batch commits
+                s["run_dir"] = str(Path(target) / Path(s["run_dir"]).name)
+        write_batch_table(summaries, folder.path)
+    return summaries
+
+
+def _execute(plans: list[Plan], settings_list: list[ExecutorSettings], root: Path | None,
+             jobs: int, backend: str, progress: bool) -> list[dict]:
+    """Every plan's summary, in input order (see :func:`run_batch`)."""
     items = [(i, plan, s, None if root is None else str(root / f"run_{i:04d}"))
              for i, (plan, s) in enumerate(zip(plans, settings_list, strict=True))]
-    if not items:
-        return []
+    stop = threading.Event()
     if backend == "joblib" and jobs != 1:
-        results = run_joblib(items, jobs)
+        results = run_joblib(items, jobs, stop)
     elif backend == "ray":
-        results = run_ray(items, jobs)
+        results = run_ray(items, jobs, stop)
     else:
-        results = map(run_item, items)
+        results = _run_serial(items, stop)
     summaries: list[dict | None] = [None] * len(items)
     with tqdm(total=len(items), desc="batch", unit="run", disable=not progress) as bar:
-        for index, summary in results:
-            summaries[index] = summary
-            bar.update(1)
+        try:
+            for index, summary in results:
+                summaries[index] = summary
+                if summary.get("status") == INTERRUPTED:
+                    stop.set()  # SIGINT reached the execution: start nothing more
+                bar.update(1)
+        except KeyboardInterrupt:  # between two executions: the table is still written
+            stop.set()
+    for item in items:
+        if summaries[item[0]] is None:
+            summaries[item[0]] = not_run_summary(
+                item, INTERRUPTED, "no summary: the batch was interrupted first")[1]
     return summaries
+
+
+def _run_serial(items: list[Item], stop: threading.Event) -> Iterator[tuple[int, dict]]:
+    for item in items:
+        if stop.is_set():
+            return
+        yield run_item(item)
 
 
 def spawned_seed(seed: int, index: int) -> int:

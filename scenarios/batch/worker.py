@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import functools
 import logging
+import os
+import signal
 
 from controllers.panda import PandaModel
 from executor.execution import execute
@@ -15,6 +17,10 @@ from executor.plan import Plan
 from executor.settings import ExecutorSettings
 
 CRASHED = "crashed"
+#: Test hook: a worker whose plan's ``source`` contains this variable's value kills its own
+#: process with SIGKILL before executing it (how the tests show that a dead worker costs only
+#: its item). Read in the worker, so it needs to be set before the batch starts.
+KILL_HOOK_ENV = "SCENARIOS_BATCH_TEST_KILL_SOURCE"
 
 #: One work item: (index in the batch, plan, settings, run folder or None).
 Item = tuple[int, Plan, ExecutorSettings, str | None]
@@ -29,6 +35,9 @@ def _robot() -> PandaModel:
 def run_item(item: Item) -> tuple[int, dict]:
     """Execute one plan; an exception becomes a ``"crashed"`` summary, never escapes."""
     index, plan, settings, run_dir = item
+    hook = os.environ.get(KILL_HOOK_ENV)
+    if hook and hook in plan.source:
+        os.kill(os.getpid(), signal.SIGKILL)
     try:
         summary = dict(execute(plan, settings, run_dir, robot=_robot()).summary)
     except Exception as exc:  # one broken execution must not take the batch down with it
@@ -42,9 +51,13 @@ def run_item(item: Item) -> tuple[int, dict]:
 
 def crashed_summary(item: Item, exc: BaseException) -> tuple[int, dict]:
     """``(index, summary)`` of an item whose execution raised ``exc`` or whose worker died."""
+    return not_run_summary(item, CRASHED, f"{type(exc).__name__}: {exc}")
+
+
+def not_run_summary(item: Item, status: str, message: str) -> tuple[int, dict]:
+    """``(index, summary)`` of an item that gave no executor summary: ``status`` and why."""
     index, plan, settings, run_dir = item
-    return index, {"status": CRASHED, "complete": False,
-                   "message": f"{type(exc).__name__}: {exc}",
+    return index, {"status": status, "complete": False, "message": message,
                    "plan": {"source": plan.source, "n_points": plan.n_points,
                             "duration_s": plan.duration,
                             "oriented": plan.orientation is not None},

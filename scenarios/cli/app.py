@@ -9,10 +9,20 @@ parser in one line, and what the library refuses while running is reported in on
 from __future__ import annotations
 
 import logging
+import sys
+import traceback
 from collections.abc import Sequence
 
 from scenarios.cli import batch, demos, figures, msa_table, quickstart, render, reps, tune
-from scenarios.cli.contract import BAD_INPUT_ERRORS, EPILOG, EXIT_OK, Parser, report_bad_input
+from scenarios.cli.contract import (
+    BAD_INPUT_ERRORS,
+    EPILOG,
+    EXIT_INTERNAL_ERROR,
+    EXIT_OK,
+    EXIT_STOPPED,
+    Parser,
+    report_bad_input,
+)
 
 #: The command modules, in the order ``--help`` lists them.
 COMMANDS = (msa_table, reps, quickstart, tune, batch, render, figures, demos)
@@ -51,3 +61,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return args.run(args)
     except BAD_INPUT_ERRORS as exc:
         return report_bad_input(exc)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return EXIT_STOPPED
+    except Exception:  # a bug: say so with its traceback, and not with a fault's status
+        traceback.print_exc()
+        return EXIT_INTERNAL_ERROR

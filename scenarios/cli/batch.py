@@ -9,9 +9,9 @@ from pathlib import Path
 from executor.settings import ExecutorSettings
 from scenarios.batch.backends import ray_cluster
 from scenarios.batch.runner import BACKENDS, run_batch
-from scenarios.batch.tables import summaries_frame, write_batch_table
+from scenarios.batch.tables import summaries_frame
 from scenarios.cli import values
-from scenarios.cli.contract import EXIT_FAULT, EXIT_OK
+from scenarios.cli.contract import batch_exit_code
 from scenarios.scene_io import read_scene
 
 
@@ -21,8 +21,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p = subparsers.add_parser(
         "batch", help="execute many plan files in parallel",
         description="Execute many plan files on the simulated Panda in parallel; write one run "
-                    "folder per plan and DIR/batch.parquet and DIR/batch.csv of the summaries. "
-                    "Exit status 1 if some plan stopped on a fault.",
+                    "folder per plan and DIR/batch.parquet and DIR/batch.csv of the summaries "
+                    "(every plan's status, 'crashed' for one whose worker died). DIR is "
+                    "written beside it and swapped in when complete; a folder holding other "
+                    "files is refused unless --overwrite, and so is one another batch writes.",
         formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument("plans", nargs="+", type=Path, metavar="PLAN_FILE",
@@ -46,23 +48,26 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="JSON list of boxes {half_extents, position, rgba} (m); a scenario's "
                         "scene() boxes are accepted too")
     p.add_argument("--plots", action="store_true", help="write PNG plots into each run folder")
+    p.add_argument("--overwrite", action="store_true",
+                   help="replace DIR wholesale even if it holds files no run wrote")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(run=run, log_level=logging.ERROR)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the batch; exit status 0 if every plan ran to its end, 1 if some stopped on a fault."""
+    """Run the batch; exit status 0 if every plan is ``ok``, else 1 (:func:`batch_exit_code`)."""
     scene = () if args.scene is None else read_scene(args.scene)
     settings = ExecutorSettings(seed=args.seed, solver=args.solver, rate_hz=args.rate,
                                 measurement_noise_std=args.noise, scene=scene, plots=args.plots)
     with ray_cluster(args.ray_address if args.backend == "ray" else None):
         summaries = run_batch(args.plans, settings, jobs=args.jobs, backend=args.backend,
-                              out_dir=args.out, progress=not args.no_progress)
-    parquet, csv = write_batch_table(summaries, args.out)
+                              out_dir=args.out, progress=not args.no_progress,
+                              overwrite=args.overwrite)
+    parquet, csv = args.out / "batch.parquet", args.out / "batch.csv"
     frame = summaries_frame(summaries)
     shown = [c for c in ("batch_index", "status", "tracking_rms_mm", "executed_msa",
                          "time_scaling", "plan.source") if c in frame.columns]
     print(frame[shown].to_string(index=False))
     print(f"summaries: {parquet} and {csv}")
-    return EXIT_OK if all(s["status"] == "ok" for s in summaries) else EXIT_FAULT
+    return batch_exit_code(s["status"] for s in summaries)

@@ -1,12 +1,21 @@
 """The exit-status contract of every command line of the project, kept in one place.
 
+The codes and the status → code mapping are the executor's (:mod:`executor.status`), so
+``python -m scenarios`` and ``python -m executor`` keep one contract:
+
 ====  ==================================================================================
-0     done (for commands that execute plans: every arm reached the end of its plan)
-1     an arm stopped on a fault (``batch``, ``python -m executor run``); the outputs are
-      complete and say which fault
+0     done (for commands that execute plans: every arm reached the end of its plan, status
+      ``ok``)
+1     an arm stopped on a fault, deviated from its plan, crashed or was interrupted
+      (``batch``; ``python -m executor run``); the outputs are complete and say which
 2     bad input: an unknown or malformed option value, a missing or unreadable file, a value
-      the library refuses (one line on stderr, no traceback)
+      the library refuses, a folder that holds foreign files or that another process writes
+      (one line on stderr, no traceback)
+3     an internal error: a bug, its traceback printed (as ``python -m executor``)
 ====  ==================================================================================
+
+SIGINT during a ``batch`` brakes the running executions (status ``interrupted``), writes the
+table and exits 1; elsewhere it ends the command with exit status 1 and ``interrupted`` on stderr.
 
 Experiments (``msa-table``, ``reps``, ``tune``) count their faulted rollouts in their tables: a
 fault there is a result, so they exit 0 once the outputs are written.
@@ -16,21 +25,40 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Iterable
 from typing import NoReturn
 
 from executor.errors import ExecutorError
+from executor.status import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERNAL_ERROR,
+    EXIT_OK,
+    EXIT_STOPPED,
+    exit_code,
+)
 from model import ModelError
 from scenarios.errors import ScenarioError
 
-EXIT_OK, EXIT_FAULT, EXIT_BAD_INPUT = 0, 1, 2
+#: Kept for callers of the earlier name: :data:`executor.status.EXIT_STOPPED`.
+EXIT_FAULT = EXIT_STOPPED
+__all__ = ["BAD_INPUT_ERRORS", "EPILOG", "EXIT_BAD_INPUT", "EXIT_FAULT", "EXIT_INTERNAL_ERROR",
+           "EXIT_OK", "EXIT_STOPPED", "Parser", "batch_exit_code", "report_bad_input"]
 
 #: What a command's library call raises on bad input: reported in one line, exit status 2.
 #: ``OSError`` covers paths the user gave that cannot be read or written.
 BAD_INPUT_ERRORS: tuple[type[BaseException], ...] = (ScenarioError, ModelError, ExecutorError,
                                                      OSError)
 
-EPILOG = ("Exit status: 0 ok, 1 an arm stopped on a fault (batch), 2 bad input (one line on "
-          "stderr). Experiments count faulted rollouts in their tables and exit 0.")
+EPILOG = ("Exit status: 0 ok; 1 an arm stopped on a fault, deviated, crashed or was "
+          "interrupted (batch: the outputs are written and say which), or the command was "
+          "interrupted; 2 bad input (one line on stderr, nothing run); 3 internal error (a bug: "
+          "the traceback is printed). Experiments count faulted rollouts in their tables and "
+          "exit 0.")
+
+
+def batch_exit_code(statuses: Iterable[str]) -> int:
+    """0 if every status is ``ok``, else 1 (:func:`executor.status.exit_code` of the worst)."""
+    return max((exit_code(s) for s in statuses), default=EXIT_OK)
 
 
 class Parser(argparse.ArgumentParser):

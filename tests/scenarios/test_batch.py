@@ -140,14 +140,16 @@ def test_an_exception_in_one_execution_does_not_stop_the_batch(monkeypatch, plan
 
 def test_per_plan_settings_and_run_folders(tmp_path, plans):
     settings = [dataclasses.replace(SETTINGS, solver=s) for s in ("daqp", "proxqp")]
-    summaries = run_batch(plans[:2], settings, backend="serial", out_dir=tmp_path,
+    out = tmp_path / "batch"
+    summaries = run_batch(plans[:2], settings, backend="serial", out_dir=out,
                           progress=False)
     assert [s["solver"] for s in summaries] == ["daqp", "proxqp"]
     for i, s in enumerate(summaries):
         run = Path(s["run_dir"])
-        assert run == tmp_path / f"run_{i:04d}"
+        assert run == out / f"run_{i:04d}"
         assert (run / "summary.json").is_file() and (run / "plan.csv").is_file()
-    assert (tmp_path / "run_0000" / "log.parquet").is_file()
+    assert (out / "run_0000" / "log.parquet").is_file()
+    assert (out / "batch.csv").is_file() and not (tmp_path / "batch.incomplete").exists()
 
 
 @pytest.mark.parametrize("kwargs, match", [

@@ -73,7 +73,8 @@ def test_every_command_is_registered_once_and_states_the_exit_statuses(capsys):
     for name in COMMAND_NAMES:
         assert main([name, "--help"]) == 0
         help_text = " ".join(capsys.readouterr().out.split())
-        assert "Exit status: 0 ok, 1 an arm stopped on a fault" in help_text, name
+        assert "Exit status: 0 ok; 1 an arm stopped on a fault" in help_text, name
+        assert "2 bad input" in help_text, name
 
 
 @pytest.mark.parametrize(("argv", "names"), [
