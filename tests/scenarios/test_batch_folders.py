@@ -38,9 +38,10 @@ def _write_plan(path: Path, z: float, duration: float = 0.4) -> Path:
     return path
 
 
-def _plans(folder: Path, names: list[str]) -> list[Path]:
+def _plans(folder: Path, names: list[str], duration: float = 0.4) -> list[Path]:
     folder.mkdir(exist_ok=True)
-    return [_write_plan(folder / f"{name}.csv", 0.40 + 0.02 * i) for i, name in enumerate(names)]
+    return [_write_plan(folder / f"{name}.csv", 0.40 + 0.02 * i, duration)
+            for i, name in enumerate(names)]
 
 
 def _batch(plans: list[Path], out: Path, *extra: str, env: dict | None = None,
@@ -117,6 +118,25 @@ def test_a_killed_batch_leaves_the_earlier_one_intact(tmp_path):
     run_batch(plans[:2], SETTINGS, out_dir=out, progress=False)  # the next batch removes it
     assert not staged.exists() and len(pd.read_csv(out / "batch.csv")) == 2
     assert read_manifest(out)["complete"]
+
+
+def test_sigint_brakes_the_running_items_and_writes_the_table(tmp_path):
+    plans = _plans(tmp_path / "plans", ["a", "b", "c", "d"], duration=3.0)
+    out = tmp_path / "batch"
+    proc = _batch(plans, out, "--jobs", "2", wait=False)
+    deadline = time.monotonic() + 120
+    while not (tmp_path / "batch.incomplete" / "run_0001.incomplete").exists():
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGINT)  # as Ctrl-C in a terminal: the whole process group
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and "Traceback" not in err
+    table = pd.read_csv(out / "batch.csv")
+    assert (table["status"] == "interrupted").all()
+    started = table["message"].str.startswith("SIGINT received")
+    assert started[:2].all() and not started[2:].any()  # the two running ones braked
+    assert (table.loc[:1, "stop_joint_acc_peak_ratio"] <= 1.0).all()
 
 
 @pytest.mark.parametrize("option", [["--jobs", "0"], ["--rate", "-5"], ["--seed", "-1"],
