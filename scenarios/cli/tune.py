@@ -63,7 +63,10 @@ def run(args: argparse.Namespace) -> int:
     content = report(study, args.out, plan)
     print(f"study {study.study_name!r} in {redacted(storage)}: {content['n_trials']} trials, "
           f"{content['n_complete']} complete, {content['n_failed']} failed, "
-          f"{content['n_infeasible']} infeasible")
+          f"{content['n_infeasible']} infeasible, {content['n_pruned']} pruned (tracking the "
+          f"plan worse than {content['max_tracking_rms_mm']:g} mm RMS or deviated)")
+    if content["interrupted_trials"]:
+        print(f"interrupted trials (failed): {content['interrupted_trials']}")
     print(f"Pareto front ({len(content['pareto_front'])} trials):")
     print(f"{'trial':>6} {'tracking_rms_mm':>16} {'executed_msa':>13}  params")
     for e in content["pareto_front"]:

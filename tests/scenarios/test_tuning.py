@@ -9,6 +9,9 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import signal
+import subprocess
+import sys
 
 import numpy as np
 import optuna
@@ -22,6 +25,7 @@ from executor.plan import circle_plan, load_plan
 from executor.settings import ExecutorSettings
 from scenarios.cli.app import main as scenarios_main
 from scenarios.errors import ScenarioInputError
+from scenarios.experiments.tuning.report import report
 from scenarios.experiments.tuning.space import (
     SEARCH_SPACE,
     default_params,
@@ -29,6 +33,7 @@ from scenarios.experiments.tuning.space import (
     tuning_settings,
 )
 from scenarios.experiments.tuning.study import (
+    MAX_TRACKING_RMS_MM,
     OBJECTIVES,
     make_sampler,
     open_study,
@@ -67,7 +72,7 @@ def test_params_map_onto_executor_and_ik_settings():
     s = settings_from_params(params, BASE)
     expected = ExecutorSettings(
         seed=0, settle_s=0.1, time_scaling=False, plots=False, kp=400.0, kd=2 * 0.7 * 20.0,
-        cartesian_v_max=0.01, cartesian_a_max=2.0, cartesian_j_max=0.1,
+        cartesian_v_max=0.15, cartesian_a_max=2.0, cartesian_j_max=5.0,
         ik={"position_gain": 50.0, "orientation_gain": 5.0, "damping": 1e-8,
             "posture_weight": 0.01})
     assert s.kd == pytest.approx(28.0)
@@ -115,6 +120,13 @@ def test_summaries_are_told_with_constraints():
          {"fault": 1.0, "limit_violations": 0.0}),
         ({"status": "unreachable", "message": "far", "tracking_rms_mm": None,
           "executed_msa": None}, "FAIL", {}),
+        # An arm that skipped the motion: smooth, but off the plan. Pruned.
+        ({"status": "deviated", "message": "shaping limited", "tracking_rms_mm": 60.0,
+          "executed_msa": 1e-7, "n_limit_violations": 0}, "FAIL", {}),
+        ({"status": "ok", "tracking_rms_mm": MAX_TRACKING_RMS_MM * 1.01, "executed_msa": 1e-7,
+          "n_limit_violations": 0}, "FAIL", {}),
+        ({"status": "interrupted", "message": "SIGINT", "tracking_rms_mm": 0.1,
+          "executed_msa": 0.1, "n_limit_violations": 0}, "FAIL", {}),
     ]
     for summary, state, constraints in cases:
         trial = study.ask()
@@ -124,6 +136,8 @@ def test_summaries_are_told_with_constraints():
         assert frozen.state.name == state
         assert frozen.constraints == constraints
         assert frozen.user_attrs["status"] == summary["status"]
+    assert [("pruned" in t.user_attrs) for t in study.trials[-3:]] == [True, True, False]
+    assert study.user_attrs["interrupted_trials"] == [study.trials[-1].number]
     # Only the first trial is feasible, so it alone is the front although others dominate it.
     assert [t.number for t in study.best_trials] == [0]
 
@@ -156,6 +170,9 @@ def test_cli_writes_the_pareto_front(cli_run):
         assert [entry[k] for k in OBJECTIVES] == trial.values
         assert entry["params"] == trial.params
     assert [e["tracking_rms_mm"] for e in front] == sorted(e["tracking_rms_mm"] for e in front)
+    # Every trial of the front followed the plan: tracking RMS against the plan within bound.
+    assert all(e["tracking_rms_mm"] <= content["max_tracking_rms_mm"] == MAX_TRACKING_RMS_MM
+               for e in front)
     with Image.open(out / "pareto.png") as png:
         assert png.format == "PNG" and min(png.size) > 100
 
@@ -196,6 +213,41 @@ def test_the_seed_fixes_the_proposals(plan_file, tmp_path):
     assert other.trials[1].params != params[0][1]
     for t in studies[0].trials:
         assert t.values is None or all(math.isfinite(v) for v in t.values)
+
+
+def test_a_resumed_study_proposes_no_parameters_twice(plan_file, tmp_path):
+    plan = load_plan(plan_file)
+    storage = f"sqlite:///{tmp_path / 'resumed.db'}"
+    for _ in range(3):  # three sessions with the same seed: defaults, then 1 + 1 + 1 proposals
+        study = tune(plan, 2 if _ == 0 else 1, storage, "resumed", seed=3, base=BASE,
+                     backend="serial", progress=False)
+    proposals = [tuple(sorted(t.params.items())) for t in study.trials]
+    assert len(proposals) == 4 and len(set(proposals)) == 4
+
+
+def test_trials_a_killed_process_left_running_are_failed_on_resume(plan_file, tmp_path):
+    storage = f"sqlite:///{tmp_path / 'killed.db'}"
+    open_study(storage, "killed", make_sampler("tpe", 0))
+    # A process asks for a trial as tune() does, then dies by SIGKILL mid-trial.
+    code = (
+        "import os, signal, socket, optuna\n"
+        f"study = optuna.load_study(study_name='killed', storage={storage!r})\n"
+        "trial = study.ask()\n"
+        "trial.set_user_attr('host', socket.gethostname())\n"
+        "trial.set_user_attr('pid', os.getpid())\n"
+        "os.kill(os.getpid(), signal.SIGKILL)\n")
+    died = subprocess.run([sys.executable, "-c", code], capture_output=True)
+    assert died.returncode == -signal.SIGKILL
+    left = optuna.load_study(study_name="killed", storage=storage).trials
+    assert [t.state.name for t in left] == ["RUNNING"]
+    study = tune(load_plan(plan_file), 1, storage, "killed", seed=0, base=BASE,
+                 backend="serial", progress=False)
+    assert study.trials[0].state.name == "FAIL"
+    assert study.user_attrs["interrupted_trials"] == [0]
+    content = report(study, tmp_path / "report")
+    assert content["interrupted_trials"] == [0]
+    assert json.loads((tmp_path / "report" / "pareto.json").read_text())[
+        "interrupted_trials"] == [0]
 
 
 def test_bad_tuning_input(plan_file, tmp_path):

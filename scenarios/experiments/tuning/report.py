@@ -10,7 +10,7 @@ import optuna
 from matplotlib.figure import Figure
 
 from executor.plan import Plan
-from scenarios.experiments.tuning.study import OBJECTIVES, pareto_front
+from scenarios.experiments.tuning.study import MAX_TRACKING_RMS_MM, OBJECTIVES, pareto_front
 from scenarios.figures.canvas import save_png
 
 
@@ -40,6 +40,11 @@ def report(study: optuna.Study, out_dir: str | Path, plan: Plan | None = None) -
         "n_complete": len(complete),
         "n_failed": sum(t.state == states.FAIL for t in trials),
         "n_infeasible": sum(any(v > 0 for v in t.constraints.values()) for t in complete),
+        # Failed for not following the plan (status deviated or tracking RMS over the bound).
+        "n_pruned": sum("pruned" in t.user_attrs for t in trials),
+        "max_tracking_rms_mm": MAX_TRACKING_RMS_MM,
+        # Left RUNNING by a killed process (failed on resume) or cut short by SIGINT.
+        "interrupted_trials": list(study.user_attrs.get("interrupted_trials", [])),
         "defaults": None if defaults is None else _entry(defaults, front_numbers),
         "pareto_front": [_entry(t, front_numbers) for t in front],
     }

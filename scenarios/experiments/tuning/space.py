@@ -50,11 +50,14 @@ SEARCH_SPACE: tuple[Knob, ...] = (
     Knob("ik.posture_weight", 1e-6, 1e-1),  # relative to translation rows
     Knob("kp", 100.0, 4000.0),  # computed-torque stiffness, 1/s^2
     Knob("damping_ratio", 0.5, 1.5, log=False),  # kd = 2 damping_ratio sqrt(kp)
-    # Shaping limits from well below a slow plan's peaks up to the Panda's own (m/s, m/s^2,
-    # m/s^3): only the lower part of each range changes anything.
-    Knob("cartesian_v_max", 0.01, 1.7),
-    Knob("cartesian_a_max", 0.01, 13.0),
-    Knob("cartesian_j_max", 0.1, 6500.0),
+    # Shaping limits up to the Panda's own (m/s, m/s^2, m/s^3), bounded below: limits under a
+    # plan's peaks make the shaped reference fall behind the plan, an arm that skips the
+    # motion with a tiny MSA. The lower bounds sit above the peaks of the shipped plans (the
+    # circle: 0.08 m/s, 0.12 m/s^2); a trial that still lags a faster plan deviates from it
+    # and is failed (docs/design.md, "Scenarios: batches and tuning").
+    Knob("cartesian_v_max", 0.15, 1.7),
+    Knob("cartesian_a_max", 0.5, 13.0),
+    Knob("cartesian_j_max", 5.0, 6500.0),
 )
 
 

@@ -9,16 +9,20 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
+import socket
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import optuna
 from tqdm.auto import tqdm
 
 from executor.errors import ExecutorError
 from executor.plan import Plan
 from executor.settings import ExecutorSettings
+from executor.status import DEVIATED
 from scenarios.batch.runner import BACKENDS, check_jobs, run_batch
 from scenarios.errors import ScenarioInputError
 from scenarios.experiments.tuning.space import default_params, suggest_settings, tuning_settings
@@ -26,6 +30,13 @@ from scenarios.experiments.tuning.space import default_params, suggest_settings,
 OBJECTIVES = ("tracking_rms_mm", "executed_msa")
 SAMPLERS = ("tpe", "nsga2")
 FAULT_CONSTRAINT, LIMIT_CONSTRAINT = "fault", "limit_violations"
+#: A trial whose executed TCP tracked the plan (not the shaped reference) worse than this RMS
+#: (mm) is failed, as is one whose status is ``deviated`` (off the plan by more than the
+#: settings' ``max_deviation_m``, 5 mm by default): an arm that skips the motion is no
+#: controller, however smooth. So no trial of the Pareto front tracks worse than this.
+MAX_TRACKING_RMS_MM = 5.0
+#: ``user_attrs["status"]`` of a trial that a killed process left RUNNING, failed on resume.
+INTERRUPTED = "interrupted"
 
 
 def make_sampler(name: str, seed: int) -> optuna.samplers.BaseSampler:
@@ -130,6 +141,10 @@ def tune(plan: Plan, n_trials: int, storage: str, study_name: str = "controller"
     jobs = check_jobs(jobs)
     base = tuning_settings(seed) if base is None else base
     study = open_study(storage, study_name, make_sampler(sampler, seed))
+    fail_interrupted_trials(study)
+    # A resumed study's sampler is seeded from the number of trials it holds: the same seed
+    # again would propose the parameter sets of the first session once more.
+    study.sampler = make_sampler(sampler, resumed_seed(seed, len(study.trials)))
     if not study.trials:
         study.enqueue_trial(default_params(base), user_attrs={"defaults": True})
     with quiet_optuna(), tqdm(total=n_trials, desc="tune", unit="trial",
@@ -140,6 +155,8 @@ def tune(plan: Plan, n_trials: int, storage: str, study_name: str = "controller"
             trials, settings = [], []
             for _ in range(k):
                 trial = study.ask()
+                trial.set_user_attr("host", socket.gethostname())
+                trial.set_user_attr("pid", os.getpid())
                 try:
                     settings.append(suggest_settings(trial, base))
                     trials.append(trial)
@@ -157,16 +174,66 @@ def tune(plan: Plan, n_trials: int, storage: str, study_name: str = "controller"
                 bar.update(1)
             front = pareto_front(study)
             bar.set_postfix(front=len(front))
+            if any(s["status"] == INTERRUPTED for s in summaries):
+                break  # SIGINT: the interrupted trials are failed, the study is kept
     return study
+
+
+def resumed_seed(seed: int, n_trials: int) -> int:
+    """The sampler's seed for a study holding ``n_trials``: ``seed`` itself for a new one.
+
+    ``SeedSequence((seed, n_trials))`` otherwise, so every resumption draws new proposals,
+    reproducibly.
+    """
+    if n_trials == 0:
+        return int(seed)
+    return int(np.random.SeedSequence((int(seed), int(n_trials))).generate_state(1)[0])
+
+
+def fail_interrupted_trials(study: optuna.Study) -> list[int]:
+    """Fail the trials that a killed process of this machine left RUNNING; their numbers.
+
+    A trial records the host and process that asked for it; one still RUNNING whose process
+    is gone was interrupted (SIGKILL, a crash, a lost machine) and would stay RUNNING forever.
+    It is told FAIL and its number joins the study's ``user_attrs["interrupted_trials"]``
+    (a finished trial's attributes cannot change), which the report lists. Trials of live
+    processes and of other hosts (a shared storage) are left alone.
+    """
+    failed = []
+    for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
+        attrs = trial.user_attrs
+        if attrs.get("host") != socket.gethostname() or _alive(attrs.get("pid")):
+            continue
+        study.tell(trial.number, state=optuna.trial.TrialState.FAIL)
+        failed.append(trial.number)
+    if failed:
+        known = list(study.user_attrs.get("interrupted_trials", []))
+        study.set_user_attr("interrupted_trials", sorted(set(known) | set(failed)))
+    return failed
+
+
+def _alive(pid: object) -> bool:
+    if not isinstance(pid, int):
+        return False
+    try:
+        os.kill(pid, 0)  # signal 0: does the process exist?
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # it exists, as another user's
+        return True
+    return True
 
 
 def tell_summary(study: optuna.Study, trial: optuna.trial.Trial, summary: dict) -> None:
     """Report one execution summary of ``trial`` to the study.
 
-    A complete run gives the two objectives and the constraints ``fault`` (1 if it stopped on
-    a fault) and ``limit_violations`` (ticks over a limit), both feasible at 0; a run that
-    tracked nothing is told as failed. ``status``, ``message`` and a few metrics are kept as
-    user attributes.
+    A complete run gives the two objectives, both measured against the plan (the executor's
+    ``tracking_rms_mm`` is ``|tcp - plan|``, not the distance to the shaped reference), and
+    the constraints ``fault`` (1 if it stopped on a fault) and ``limit_violations`` (ticks
+    over a limit), both feasible at 0. Told as failed: a run that tracked nothing, one
+    interrupted, and one that did not follow the plan (status ``deviated`` or tracking RMS
+    over :data:`MAX_TRACKING_RMS_MM`, ``user_attrs["pruned"]`` says so). ``status``,
+    ``message`` and a few metrics are kept as user attributes.
     """
     status = summary["status"]
     trial.set_user_attr("status", status)
@@ -177,8 +244,18 @@ def tell_summary(study: optuna.Study, trial: optuna.trial.Trial, summary: dict) 
     if status != "ok":
         trial.set_user_attr("message", summary.get("message", ""))
     values = [summary.get(k) for k in OBJECTIVES]
-    if any(v is None or not math.isfinite(v) for v in values):
-        # Nothing was tracked (the plan's start is out of reach, or the run crashed).
+    if any(v is None or not math.isfinite(v) for v in values) or status == INTERRUPTED:
+        # Nothing was tracked (the plan's start is out of reach, or the run crashed), or the
+        # run was cut short by SIGINT.
+        study.tell(trial, state=optuna.trial.TrialState.FAIL)
+        if status == INTERRUPTED:
+            known = list(study.user_attrs.get("interrupted_trials", []))
+            study.set_user_attr("interrupted_trials", sorted({*known, trial.number}))
+        return
+    if status == DEVIATED or values[0] > MAX_TRACKING_RMS_MM:
+        # The arm did not follow the plan in time: pruned, whatever its MSA.
+        trial.set_user_attr("pruned", f"tracking against the plan: RMS {values[0]:.3g} mm "
+                            f"(bound {MAX_TRACKING_RMS_MM:g} mm), status {status}")
         study.tell(trial, state=optuna.trial.TrialState.FAIL)
         return
     # A run stopped on a fault still measured what it tracked; told as infeasible rather than
