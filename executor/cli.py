@@ -27,6 +27,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from executor.cli_options import harden
+from executor.compare import add_compare_parser
 from executor.errors import ExecutorError, SettingsError
 from executor.execution import execute
 from executor.plan import load_plan
@@ -63,6 +64,7 @@ def build_parser(extra_commands: Sequence[Callable] = ()) -> argparse.ArgumentPa
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_track_parser(subparsers)
+    add_compare_parser(subparsers)
     for register in extra_commands:
         register(subparsers)
     for sub in subparsers.choices.values():

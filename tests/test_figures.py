@@ -18,6 +18,7 @@ import optuna
 import pytest
 from matplotlib.figure import Figure
 
+from executor.compare import read_runs, write_comparison_plots
 from executor.execution import execute
 from executor.plan import Plan
 from executor.settings import ExecutorSettings
@@ -85,6 +86,7 @@ def _drive_every_writer(out: Path) -> None:
     s = t / t[-1]
     plan = Plan(t, np.array([0.45, 0.05, 0.45]) + np.outer(s * s * (3 - 2 * s), [2.0, 0, 0]))
     execute(plan, ExecutorSettings(settle_s=0.05), out / "run")
+    write_comparison_plots(out / "compare", read_runs([out / "run", out / "run"]))
     # Experiment figures on small sizes.
     msa_table("shaking", samples=20, betas=(), out=out / "msa")
     reps_experiment("feeding", modes=("baseline", "writhe-mean"), updates=2, samples=4,
