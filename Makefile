@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= runs
 
-.PHONY: install run test bench lint figures clean
+.PHONY: install run test bench lint figures clean xvfb
 
 install: $(STAMP)
 
@@ -18,7 +18,13 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m executor run feeding --out $(OUT)/feeding
 
-test: $(STAMP)
+# The GUI test draws PyBullet's GUI on a virtual X display (Debian's xvfb, Mesa software GL).
+xvfb:
+	@command -v xvfb-run >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq xvfb; \
+	  else sudo apt-get update -qq && sudo apt-get install -y -qq xvfb; fi; }
+
+test: $(STAMP) xvfb
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 bench: $(STAMP)
