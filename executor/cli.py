@@ -40,6 +40,7 @@ from executor.status import (
     EXIT_STOPPED,
     exit_code,
 )
+from executor.view import add_view_parser
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAULT", "EXIT_INTERNAL_ERROR", "EXIT_OK", "add_track_parser",
            "build_parser", "main", "run_track"]
@@ -65,6 +66,7 @@ def build_parser(extra_commands: Sequence[Callable] = ()) -> argparse.ArgumentPa
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_track_parser(subparsers)
     add_compare_parser(subparsers)
+    add_view_parser(subparsers)
     for register in extra_commands:
         register(subparsers)
     for sub in subparsers.choices.values():
