@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= runs
 
-.PHONY: install run test bench lint figures clean xvfb
+.PHONY: install run test bench lint figures clean
 
 install: $(STAMP)
 
@@ -18,13 +18,14 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m executor run feeding --out $(OUT)/feeding
 
-# The GUI test draws PyBullet's GUI on a virtual X display (Debian's xvfb, Mesa software GL).
-xvfb:
-	@command -v xvfb-run >/dev/null 2>&1 || { \
-	  if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq xvfb; \
-	  else sudo apt-get update -qq && sudo apt-get install -y -qq xvfb; fi; }
+# The GUI test draws PyBullet's GUI on a virtual X display: Debian's xvfb (Mesa software GL),
+# installed when missing (a file target, so that it is a no-op once there).
+XVFB_RUN := /usr/bin/xvfb-run
 
-test: $(STAMP) xvfb
+$(XVFB_RUN):
+	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq xvfb; else sudo apt-get update -qq && sudo apt-get install -y -qq xvfb; fi
+
+test: $(STAMP) $(XVFB_RUN)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 bench: $(STAMP)
