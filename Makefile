@@ -12,13 +12,20 @@ install: $(STAMP)
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[dev,bench]"
+	$(BIN)/python -m pip install --quiet -e ".[dev,bench,viewer]"
 	touch $(STAMP)
 
 run: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m executor run feeding --out $(OUT)/feeding
 
-test: $(STAMP)
+# The GUI test draws PyBullet's GUI on a virtual X display: Debian's xvfb (Mesa software GL),
+# installed when missing (a file target, so that it is a no-op once there).
+XVFB_RUN := /usr/bin/xvfb-run
+
+$(XVFB_RUN):
+	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq xvfb; else sudo apt-get update -qq && sudo apt-get install -y -qq xvfb; fi
+
+test: $(STAMP) $(XVFB_RUN)
 	MPLBACKEND=Agg $(BIN)/python -m pytest -q
 
 bench: $(STAMP)

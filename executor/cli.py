@@ -27,6 +27,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from executor.cli_options import harden
+from executor.compare import add_compare_parser
 from executor.errors import ExecutorError, SettingsError
 from executor.execution import execute
 from executor.plan import load_plan
@@ -39,6 +40,7 @@ from executor.status import (
     EXIT_STOPPED,
     exit_code,
 )
+from executor.view import add_view_parser
 
 __all__ = ["EXIT_BAD_INPUT", "EXIT_FAULT", "EXIT_INTERNAL_ERROR", "EXIT_OK", "add_track_parser",
            "build_parser", "main", "run_track"]
@@ -63,6 +65,8 @@ def build_parser(extra_commands: Sequence[Callable] = ()) -> argparse.ArgumentPa
     )
     subparsers = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_track_parser(subparsers)
+    add_compare_parser(subparsers)
+    add_view_parser(subparsers)
     for register in extra_commands:
         register(subparsers)
     for sub in subparsers.choices.values():
