@@ -22,7 +22,7 @@ from executor.faults import Fault
 from executor.interrupt import interruptible
 from executor.loop import CHUNK_TICKS, ControlLoop, run_control_loop
 from executor.plan import Plan, SampledPlan
-from executor.plants import make_plant
+from executor.plants import controller_model, make_plant
 from executor.prepare import RunSetup, check_run_size, prepare_run
 from executor.runfolder import RunFolder, open_run_folder
 from executor.runlog import LOG_FILE, LogParts, RunLog, RunRecorder, write_json, write_log
@@ -119,7 +119,7 @@ def execute(plan: Plan, settings: ExecutorSettings | None = None,
         raise SettingsError(f"settings must be ExecutorSettings, got {type(settings).__name__}")
     ik_settings = settings.ik_settings()
     check_run_size(plan, settings)  # refuse a days-long plan before touching anything
-    robot = PandaModel() if robot is None else robot
+    robot = controller_model(settings, robot)
     own_folder = not isinstance(out_dir, RunFolder)
     folder = (None if out_dir is None else out_dir if not own_folder
               else open_run_folder(out_dir, overwrite=overwrite))

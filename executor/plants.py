@@ -4,9 +4,15 @@
     :class:`executor.sim.PandaSim`: the controller's own URDF in PyBullet, torques applied as
     commanded (plant = model). The reference for verification and for isolating the
     controller.
+``panda``
+    :class:`executor.plant_panda.PandaPlant`: the identified Panda (generated URDF with the
+    identified inertials, optional payload, ``mismatch``), Gaz et al. joint friction, one
+    period of delay, libfranka's torque-rate limit and the torque limits (docs/design.md,
+    "Executor: the realistic plant").
 
 A plant that differs from the model implements :class:`executor.plant.Plant` and is added to
-:data:`PLANTS`; :func:`make_plant` builds it for a run.
+:data:`PLANTS`; :func:`make_plant` builds it for a run. :func:`controller_model` gives the
+controller's model for a run (with the payload when the controller is told of it).
 """
 
 from __future__ import annotations
@@ -14,12 +20,21 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
+import numpy as np
+
+from controllers.panda import PandaModel, panda_urdf_path
 from executor.plant import Plant
+from executor.plant_friction import GazFriction
+from executor.plant_inertials import SCALED_LINKS, load_payload, plant_urdf
+from executor.plant_panda import PandaPlant
 from executor.sim import PandaSim
 
 if TYPE_CHECKING:
-    from controllers.panda import PandaModel
     from executor.settings import ExecutorSettings
+
+#: Second word of the seed of the ``mismatch`` draw: its own stream, so that adding it changes
+#: no other random draw of a run.
+MISMATCH_STREAM = 11
 
 
 def _ideal(settings: ExecutorSettings, robot: PandaModel) -> Plant:
@@ -27,9 +42,34 @@ def _ideal(settings: ExecutorSettings, robot: PandaModel) -> Plant:
                     settings.scene)
 
 
+def mismatch_factors(scale: float, seed: int) -> tuple[dict[str, float], list[float]]:
+    """Seeded factors in ``[1 - scale, 1 + scale]``: one per moving link (mass and inertia
+    together) and one per joint's friction amplitude."""
+    rng = np.random.default_rng([seed, MISMATCH_STREAM])
+    links = rng.uniform(1.0 - scale, 1.0 + scale, len(SCALED_LINKS))
+    joints = rng.uniform(1.0 - scale, 1.0 + scale, 7)
+    return dict(zip(SCALED_LINKS, links.tolist(), strict=True)), joints.tolist()
+
+
+def _panda(settings: ExecutorSettings, robot: PandaModel) -> Plant:
+    payload = load_payload(settings.payload_mass_kg, settings.payload_com_m)
+    mass_scale, friction_scale = (mismatch_factors(settings.mismatch, settings.seed)
+                                  if settings.mismatch > 0 else ({}, [1.0] * 7))
+    urdf = plant_urdf(panda_urdf_path(), payload=payload, mass_scale=mass_scale)
+    parameters = {"payload_mass_kg": settings.payload_mass_kg,
+                  "payload_com_m": list(settings.payload_com_m),
+                  "payload_known": settings.payload_known, "mismatch": settings.mismatch,
+                  "mismatch_mass_factors": mass_scale, "mismatch_friction_factors":
+                  friction_scale}
+    return PandaPlant(urdf, robot.joint_names, robot.limits.tau_max, settings.rate_hz,
+                      settings.gui, settings.scene, friction=GazFriction(friction_scale),
+                      parameters=parameters)
+
+
 #: ``name -> factory(settings, robot)``: a factory reads what it needs from the run's settings
 #: (rate, GUI, scene, its own parameters) and the controller's model (URDF, joint names).
-PLANTS: dict[str, Callable[[ExecutorSettings, PandaModel], Plant]] = {"ideal": _ideal}
+PLANTS: dict[str, Callable[[ExecutorSettings, PandaModel], Plant]] = {"ideal": _ideal,
+                                                                       "panda": _panda}
 
 
 def make_plant(settings: ExecutorSettings, robot: PandaModel) -> Plant:
@@ -38,7 +78,7 @@ def make_plant(settings: ExecutorSettings, robot: PandaModel) -> Plant:
     Parameters
     ----------
     settings : ExecutorSettings
-        The run's settings (``plant``, ``rate_hz``, ``gui``, ``scene``).
+        The run's settings (``plant``, ``rate_hz``, ``gui``, ``scene``, plant parameters).
     robot : PandaModel
         The controller's model: its URDF and joint order (a plant may load another URDF).
 
@@ -50,4 +90,15 @@ def make_plant(settings: ExecutorSettings, robot: PandaModel) -> Plant:
     return PLANTS[settings.plant](settings, robot)
 
 
-__all__ = ["PLANTS", "make_plant"]
+def controller_model(settings: ExecutorSettings, robot: PandaModel | None = None) -> PandaModel:
+    """The controller's model for a run: ``robot`` (default example-robot-data's Panda), or,
+    when the payload is known to the controller, that URDF with the payload link added (its
+    own inertials kept)."""
+    payload = load_payload(settings.payload_mass_kg, settings.payload_com_m)
+    if payload is None or not settings.payload_known:
+        return PandaModel() if robot is None else robot
+    source = panda_urdf_path() if robot is None else robot.urdf_path
+    return PandaModel(plant_urdf(source, inertials={}, payload=payload))
+
+
+__all__ = ["MISMATCH_STREAM", "PLANTS", "controller_model", "make_plant", "mismatch_factors"]

@@ -50,7 +50,11 @@ RANGES: dict[str, tuple[float | None, float | None, bool]] = {
     "estimator_accel_std": (0.0, 1e3, False),
     "max_plan_duration_s": (0.0, None, False),
     "max_log_mb": (0.0, None, False),
+    "mismatch": (0.0, 0.5, True),
+    "payload_mass_kg": (0.0, 3.0, True),
 }
+#: Largest distance of a payload's centre of mass from the hand frame (m).
+MAX_PAYLOAD_OFFSET_M = 0.5
 _OPTIONAL = ("cartesian_v_max", "cartesian_a_max", "cartesian_j_max")
 
 
@@ -108,8 +112,20 @@ class ExecutorSettings:
     max_log_mb : float
         Largest log a run may allocate (MB), > 0; default 1024 MB (about 18 minutes at 1 kHz).
     plant : str
-        The simulated arm, one of :data:`executor.plants.PLANTS` (``"ideal"``: the controller's
-        own model in PyBullet).
+        The simulated arm, one of :data:`executor.plants.PLANTS`: ``"ideal"`` (the controller's
+        own model in PyBullet, the library default) or ``"panda"`` (the identified Panda with
+        friction and Franka's actuation interface, the command line's default; docs/design.md,
+        "Executor: the realistic plant").
+    mismatch : float
+        ``panda`` only: seeded random scaling (stream of ``seed``) of each moving link's mass
+        and inertia and of each joint's friction by a factor in ``[1 - mismatch, 1 + mismatch]``,
+        in [0, 0.5].
+    payload_mass_kg : float
+        ``panda`` only: mass fixed to the hand (kg), in [0, 3] (the Panda's rated payload).
+    payload_com_m : tuple of float
+        Its centre of mass in the ``panda_hand`` frame (m), each within 0.5 m.
+    payload_known : bool
+        Whether the controller's model carries the payload too.
     scene : tuple of dict
         Static boxes ``{"half_extents", "position", "rgba", "collision"}`` (see
         :class:`executor.sim.SceneBox`); the arm touching a box with ``collision`` true is the
@@ -149,6 +165,10 @@ class ExecutorSettings:
     max_plan_duration_s: float = DEFAULT_MAX_PLAN_DURATION_S
     max_log_mb: float = DEFAULT_MAX_LOG_MB
     plant: str = "ideal"
+    mismatch: float = 0.0
+    payload_mass_kg: float = 0.0
+    payload_com_m: tuple[float, float, float] = (0.0, 0.0, 0.1)
+    payload_known: bool = False
     scene: tuple[Mapping[str, Any], ...] = ()
     plots: bool = True
     ik: Mapping[str, Any] = field(default_factory=dict)
@@ -174,7 +194,15 @@ class ExecutorSettings:
                 or self.seed < 0):
             raise SettingsError(f"ExecutorSettings.seed must be an integer >= 0, got "
                                 f"{self.seed!r}")
-        for name in ("gui", "time_scaling", "joint_time_scaling", "plots"):
+        com = np.asarray(self.payload_com_m, dtype=float) if _numbers(self.payload_com_m) else None
+        if com is None or com.shape != (3,) or not np.all(np.abs(com) <= MAX_PAYLOAD_OFFSET_M):
+            raise SettingsError(f"ExecutorSettings.payload_com_m must be 3 numbers within "
+                                f"{MAX_PAYLOAD_OFFSET_M:g} m, got {self.payload_com_m!r}")
+        object.__setattr__(self, "payload_com_m", tuple(float(x) for x in com))
+        if self.plant == "ideal" and (self.mismatch > 0 or self.payload_mass_kg > 0):
+            raise SettingsError("ExecutorSettings: mismatch and payload_mass_kg need "
+                                "plant='panda' (the ideal plant is the controller's model)")
+        for name in ("gui", "time_scaling", "joint_time_scaling", "plots", "payload_known"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise SettingsError(f"ExecutorSettings.{name} must be true or false, got "
                                     f"{getattr(self, name)!r}")
@@ -217,7 +245,15 @@ class ExecutorSettings:
         d = asdict(self)
         d["scene"] = [dict(s) if isinstance(s, Mapping) else asdict(s) for s in self.scene]
         d["ik"] = dict(self.ik)
+        d["payload_com_m"] = list(self.payload_com_m)
         return d
+
+
+def _numbers(value: object) -> bool:
+    try:
+        return bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
+    except (TypeError, ValueError):
+        return False
 
 
 def _check_range(name: str, value: object, low: float | None, high: float | None,
@@ -237,5 +273,6 @@ def _check_range(name: str, value: object, low: float | None, high: float | None
                             f"{bracket}{0.0 if low is None else low:g}, {upper}, got {value!r}")
 
 
-__all__ = ["DEFAULT_MAX_LOG_MB", "DEFAULT_MAX_PLAN_DURATION_S", "MAX_PHASE_S", "RANGES",
+__all__ = ["DEFAULT_MAX_LOG_MB", "DEFAULT_MAX_PLAN_DURATION_S", "MAX_PAYLOAD_OFFSET_M",
+           "MAX_PHASE_S", "RANGES",
            "RATE_RANGE_HZ", "ExecutorSettings"]
