@@ -26,7 +26,7 @@ import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from executor.cli_options import harden
+from executor.cli_options import add_plant_options, harden, plant_settings
 from executor.errors import ExecutorError, SettingsError
 from executor.execution import execute
 from executor.plan import load_plan
@@ -115,6 +115,7 @@ def add_track_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
     p.add_argument("--scene", type=Path, metavar="JSON",
                    help='JSON list of boxes {"half_extents": [..], "position": [..], '
                         '"rgba": [..], "collision": true|false} (m)')
+    add_plant_options(p)
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run_track)
     return p
@@ -135,6 +136,7 @@ def run_track(args: argparse.Namespace) -> int:
         time_scaling=not args.no_time_scaling,
         joint_time_scaling=not args.cartesian_scaling_only,
         measurement_noise_std=args.noise, scene=scene, plots=not args.no_plots,
+        **plant_settings(args),
     )
     result = execute(load_plan(args.plan), settings, out_dir=args.out,
                      overwrite=args.overwrite)

@@ -13,6 +13,7 @@ import math
 from collections.abc import Callable
 from pathlib import Path
 
+from executor.plants import PLANTS
 from executor.settings import MAX_PHASE_S, RANGES, RATE_RANGE_HZ
 
 
@@ -75,7 +76,34 @@ OPTION_TYPES: dict[str, Callable[[str], object]] = {
     "max_tracking_error": _range("max_tracking_error_m", "m"),
     "max_deviation": _range("max_deviation_m", "m"),
     "max_duration": _range("max_plan_duration_s", "s"),
+    "mismatch": _range("mismatch", ""),
+    "payload_mass": _range("payload_mass_kg", "kg"),
 }
+#: The plant a command-line run drives unless told otherwise: the realistic one.
+DEFAULT_PLANT = "panda"
+
+
+def add_plant_options(p: argparse.ArgumentParser) -> None:
+    """``--plant``, ``--mismatch``, ``--payload-mass``, ``--payload-com``, ``--payload-known``."""
+    p.add_argument("--plant", choices=tuple(PLANTS), default=DEFAULT_PLANT,
+                   help="simulated arm: panda (identified dynamics, friction, Franka's torque "
+                        "interface) or ideal (the controller's own model)")
+    p.add_argument("--mismatch", type=float, default=0.0, metavar="SCALE",
+                   help="panda: seeded random scaling of link masses/inertias and friction by "
+                        "up to +-SCALE")
+    p.add_argument("--payload-mass", type=float, default=0.0, metavar="KG",
+                   help="panda: mass fixed to the hand (kg)")
+    p.add_argument("--payload-com", type=float, nargs=3, default=(0.0, 0.0, 0.1),
+                   metavar=("X", "Y", "Z"), help="payload centre of mass, hand frame (m)")
+    p.add_argument("--payload-known", action="store_true",
+                   help="the controller's model carries the payload too")
+
+
+def plant_settings(args: argparse.Namespace) -> dict:
+    """The :class:`~executor.settings.ExecutorSettings` fields of :func:`add_plant_options`."""
+    return {"plant": args.plant, "mismatch": args.mismatch,
+            "payload_mass_kg": args.payload_mass, "payload_com_m": tuple(args.payload_com),
+            "payload_known": args.payload_known}
 _REPLACEABLE = (None, int, float, str, Path)
 
 
@@ -91,4 +119,5 @@ def harden(parser: argparse.ArgumentParser) -> None:
             action.type = checked
 
 
-__all__ = ["OPTION_TYPES", "harden", "out_dir", "seed"]
+__all__ = ["DEFAULT_PLANT", "OPTION_TYPES", "add_plant_options", "harden", "out_dir",
+           "plant_settings", "seed"]

@@ -12,9 +12,9 @@ from executor.settings import ExecutorSettings
 ROOT = Path(__file__).resolve().parents[1]
 CIRCLE = ROOT / "plans" / "circle.csv"
 TABLE_TOUCH = ROOT / "plans" / "table_touch.csv"
-FAST = ExecutorSettings(settle_s=0.1, plots=False)
+FAST = ExecutorSettings(plant="ideal", settle_s=0.1, plots=False)
 # For runs whose time scaling is beside the point: skips the IK pass along the plan.
-QUICK = ExecutorSettings(settle_s=0.1, plots=False, joint_time_scaling=False)
+QUICK = ExecutorSettings(plant="ideal", settle_s=0.1, plots=False, joint_time_scaling=False)
 SUMMARY_KEYS = ("status", "tracking_rms_mm", "tracking_max_mm", "planned_msa", "executed_msa",
                 "joint_acc_peak_ratio", "torque_peak_ratio", "time_scaling", "tick_us_median",
                 "tick_us_p99", "real_time_factor", "n_limit_violations")

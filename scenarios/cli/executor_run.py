@@ -13,6 +13,7 @@ import argparse
 import textwrap
 from pathlib import Path
 
+from executor.cli_options import add_plant_options, plant_settings
 from executor.settings import ExecutorSettings
 from executor.status import exit_code
 from scenarios.cli import values
@@ -94,6 +95,7 @@ def add_run_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
                    help="seed of every random draw")
     p.add_argument("--solver", default="daqp", choices=("daqp", "osqp", "proxqp"),
                    help="QP solver of the differential IK")
+    add_plant_options(p)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--overwrite", action="store_true",
                    help="replace the run folder even if it holds files no run wrote")
@@ -113,7 +115,8 @@ def run(args: argparse.Namespace) -> int:
         name = scenario if isinstance(scenario, str) else scenario.name
         out = args.out or Path("runs") / name
         done = run_scenario(scenario, args.context, args.mode, out, args.seed, args.beta,
-                            ExecutorSettings(solver=args.solver), plots=not args.no_plots,
+                            ExecutorSettings(solver=args.solver, **plant_settings(args)),
+                            plots=not args.no_plots,
                             model=args.model,
                             model_settings={"n_basis": args.n_basis, "n_chunks": args.n_chunks},
                             overwrite=args.overwrite)
