@@ -19,6 +19,18 @@ box whose torque ``M(q) u + h(q, dq)`` is within the limits (one small QP, DAQP,
 ticks; if the box and the torque limits leave nothing, the acceleration limits alone, then the
 torque limits alone); the torque is clipped to ``tau_max`` all the same before it is sent.
 
+With a ``friction`` model (the realistic plant, docs/design.md, "Executor: gains for the
+realistic plant") its torque at the reference velocity a period ahead, ``tau_f(dq_next)``, is
+added as feedforward: the torque acts one period after it is computed, when the reference
+velocity is ``dq_next``.
+
+With ``tau_rate_max`` (N m/s; the realistic plant's interface, libfranka's 1000 N m/s) the
+torque bounds are narrowed to ``tau_prev +- (1 - COMMAND_MARGIN) tau_rate_max dt`` around the
+previous torque sent, and the same QP finds the acceleration nearest ``u`` whose torque is
+within them: the interface then never has to cut a command, and the arm's acceleration is the
+one the controller chose (a cut made by the interface alone changes every joint's acceleration
+through the coupled inertia, beyond the jerk limits).
+
 These are the limits of the real interface (libfranka rejects commands beyond them): with the
 simulator's dynamics equal to the model's, the executed acceleration is ``u`` up to the
 difference between the estimate and the true state, so what the arm does stays within the
@@ -57,6 +69,11 @@ class JointTorqueControl:
         Gains (1/s^2, 1/s).
     dt : float
         Control period (s).
+    friction : object with ``torque(dq) -> ndarray``, optional
+        Joint friction to compensate (N m at rad/s), e.g.
+        :class:`executor.plant_friction.GazFriction`; None: none.
+    tau_rate_max : float, optional
+        Torque-rate limit to keep the commands within (N m/s); None: none.
 
     Attributes
     ----------
@@ -70,8 +87,11 @@ class JointTorqueControl:
         Of those, the ticks at which the torque limits cut it.
     """
 
-    def __init__(self, robot: PandaModel, kp: float, kd: float, dt: float) -> None:
+    def __init__(self, robot: PandaModel, kp: float, kd: float, dt: float,
+                 friction=None, tau_rate_max: float | None = None) -> None:
         lim = robot.limits
+        self.friction = friction
+        self._dtau = None if tau_rate_max is None else (1.0 - COMMAND_MARGIN) * tau_rate_max * dt
         self.model, self.data = robot.model, robot.data
         self.kp, self.kd, self.dt = float(kp), float(kd), float(dt)
         keep = 1.0 - COMMAND_MARGIN
@@ -93,6 +113,7 @@ class JointTorqueControl:
         """Set the previous command (rad/s^2; default 0) and zero :attr:`n_limited`."""
         self.u = [0.0] * len(self.a_max) if u is None else [float(x) for x in u]
         self.n_limited = self.n_torque_limited = 0
+        self._tau_prev: list[float] | None = None
 
     def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
                 dq_ref: Sequence[float], dq_next: Sequence[float]
@@ -139,37 +160,56 @@ class JointTorqueControl:
             u.append(x)
         previous, self.u = self.u, u
         q_arr, dq_arr = _array(q), _array(dq)
-        tau_cmd = _rnea(self.model, self.data, q_arr, dq_arr, _array(u)).tolist()
-        tau = [-m if x < -m else m if x > m else x
-               for x, m in zip(tau_cmd, self.tau_max, strict=True)]
+        ff = None if self.friction is None else self.friction.torque(dq_next)
+        tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(u))
+        tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
+        t_lo, t_hi = self._torque_box()
+        tau = [lo if x < lo else hi if x > hi else x
+               for x, lo, hi in zip(tau_cmd, t_lo, t_hi, strict=True)]
         if tau != tau_cmd and all(map(math.isfinite, tau_cmd)):
-            u = self.u = self._within_torque(q_arr, dq_arr, np.array(u), np.array(previous))
-            tau_cmd = _rnea(self.model, self.data, q_arr, dq_arr, _array(u)).tolist()
-            tau = [-m if x < -m else m if x > m else x
-                   for x, m in zip(tau_cmd, self.tau_max, strict=True)]
+            u = self.u = self._within_torque(q_arr, dq_arr, np.array(u), np.array(previous),
+                                             0.0 if ff is None else ff, t_lo, t_hi)
+            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(u))
+            tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
+            tau = [lo if x < lo else hi if x > hi else x
+                   for x, lo, hi in zip(tau_cmd, t_lo, t_hi, strict=True)]
             limited = True
             self.n_torque_limited += 1
+        if self._dtau is not None and all(map(math.isfinite, tau)):
+            self._tau_prev = tau
         self.n_limited += limited
         return u, tau_cmd, tau, limited
 
+    def _torque_box(self) -> tuple[list[float], list[float]]:
+        """Bounds of this tick's torque (N m): the limits, within the rate box if any."""
+        m = self.tau_max
+        if self._dtau is None or self._tau_prev is None:
+            return [-x for x in m], m
+        d = self._dtau
+        return ([max(-x, p - d) for x, p in zip(m, self._tau_prev, strict=True)],
+                [min(x, p + d) for x, p in zip(m, self._tau_prev, strict=True)])
+
     def _within_torque(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray,
-                       previous: np.ndarray) -> list[float]:
-        """The acceleration nearest ``u`` in the command box whose torque is within limits."""
-        model, data, tau_max = self.model, self.data, self._tau_max
+                       previous: np.ndarray, ff: np.ndarray | float, t_lo: Sequence[float],
+                       t_hi: Sequence[float]) -> list[float]:
+        """The acceleration nearest ``u`` in the command box whose torque (feedforward ``ff``
+        included) is within ``[t_lo, t_hi]``."""
+        model, data = self.model, self.data
+        t_lo, t_hi = np.asarray(t_lo), np.asarray(t_hi)
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
-        h = pin.nonLinearEffects(model, data, q, dq)
+        h = pin.nonLinearEffects(model, data, q, dq) + ff
         lo = np.maximum(-self._a, previous - self._jdt)
         hi = np.minimum(self._a, previous + self._jdt)
         G = np.vstack([M, -M])
-        bound = np.concatenate([tau_max - h, tau_max + h])
+        bound = np.concatenate([t_hi - h, h - t_lo])
         n = u.size
         for lb, ub in ((lo, hi), (-self._a, self._a)):
             x = qpsolvers.solve_qp(np.eye(n), -u, G, bound, lb=lb, ub=ub, solver="daqp")
             if x is not None and np.all(np.isfinite(x)):
                 return x.tolist()
-        # Nothing within the acceleration limits: the torque limits alone.
-        return np.linalg.solve(M, np.clip(M @ u + h, -tau_max, tau_max) - h).tolist()
+        # Nothing within the acceleration limits: the torque bounds alone.
+        return np.linalg.solve(M, np.clip(M @ u + h, t_lo, t_hi) - h).tolist()
 
 
 __all__ = ["COMMAND_MARGIN", "JointTorqueControl"]

@@ -45,6 +45,7 @@ from executor.faults import CollisionGuard, Fault, Watchdog, as_fault
 from executor.interrupt import Interrupt
 from executor.joint_control import JointTorqueControl
 from executor.plant import Plant
+from executor.plants import controller_friction, controller_rate_limit
 from executor.prepare import HOLD_S, RunSetup
 from executor.record import complete_rows
 from executor.runlog import (
@@ -149,7 +150,9 @@ class ControlLoop:
         self.controller, self.shaper, self.recorder = controller, shaper, recorder
         self.settings, self.interrupt, self.parts = settings, interrupt, parts
         self.dt = dt = setup.reference.dt
-        self.joints = JointTorqueControl(robot, settings.kp, settings.kd, dt)
+        self.joints = JointTorqueControl(robot, settings.kp, settings.kd, dt,
+                                         controller_friction(settings),
+                                         controller_rate_limit(settings))
         self.brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, dt)
         self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
         self._model, self._data, self._tcp = robot.model, robot.data, robot.tcp_frame_id

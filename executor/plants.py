@@ -26,7 +26,7 @@ from controllers.panda import PandaModel, panda_urdf_path
 from executor.plant import Plant
 from executor.plant_friction import GazFriction
 from executor.plant_inertials import SCALED_LINKS, load_payload, plant_urdf
-from executor.plant_panda import PandaPlant
+from executor.plant_panda import TAU_RATE_MAX, PandaPlant
 from executor.sim import PandaSim
 
 if TYPE_CHECKING:
@@ -90,6 +90,18 @@ def make_plant(settings: ExecutorSettings, robot: PandaModel) -> Plant:
     return PLANTS[settings.plant](settings, robot)
 
 
+def controller_friction(settings: ExecutorSettings) -> GazFriction | None:
+    """The friction the controller compensates: the identified law (unscaled: the controller
+    does not know the ``mismatch``) on the ``panda`` plant with ``friction_feedforward``."""
+    return GazFriction() if settings.plant == "panda" and settings.friction_feedforward else None
+
+
+def controller_rate_limit(settings: ExecutorSettings) -> float | None:
+    """The torque rate the controller keeps its commands within (N m/s): the interface's on
+    the ``panda`` plant (libfranka's), none on the ideal one."""
+    return TAU_RATE_MAX if settings.plant == "panda" else None
+
+
 def controller_model(settings: ExecutorSettings, robot: PandaModel | None = None) -> PandaModel:
     """The controller's model for a run: ``robot`` (default example-robot-data's Panda), or,
     when the payload is known to the controller, that URDF with the payload link added (its
@@ -101,4 +113,6 @@ def controller_model(settings: ExecutorSettings, robot: PandaModel | None = None
     return PandaModel(plant_urdf(source, inertials={}, payload=payload))
 
 
-__all__ = ["MISMATCH_STREAM", "PLANTS", "controller_model", "make_plant", "mismatch_factors"]
+__all__ = ["MISMATCH_STREAM", "PLANTS", "controller_friction", "controller_model",
+           "controller_rate_limit", "make_plant",
+           "mismatch_factors"]

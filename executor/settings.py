@@ -126,6 +126,9 @@ class ExecutorSettings:
         Its centre of mass in the ``panda_hand`` frame (m), each within 0.5 m.
     payload_known : bool
         Whether the controller's model carries the payload too.
+    friction_feedforward : bool
+        ``panda`` only: the controller adds the identified joint friction (Gaz et al., at the
+        reference velocity) to its torque; the ideal plant has no friction to compensate.
     scene : tuple of dict
         Static boxes ``{"half_extents", "position", "rgba", "collision"}`` (see
         :class:`executor.sim.SceneBox`); the arm touching a box with ``collision`` true is the
@@ -169,6 +172,7 @@ class ExecutorSettings:
     payload_mass_kg: float = 0.0
     payload_com_m: tuple[float, float, float] = (0.0, 0.0, 0.1)
     payload_known: bool = False
+    friction_feedforward: bool = False
     scene: tuple[Mapping[str, Any], ...] = ()
     plots: bool = True
     ik: Mapping[str, Any] = field(default_factory=dict)
@@ -202,7 +206,8 @@ class ExecutorSettings:
         if self.plant == "ideal" and (self.mismatch > 0 or self.payload_mass_kg > 0):
             raise SettingsError("ExecutorSettings: mismatch and payload_mass_kg need "
                                 "plant='panda' (the ideal plant is the controller's model)")
-        for name in ("gui", "time_scaling", "joint_time_scaling", "plots", "payload_known"):
+        for name in ("gui", "time_scaling", "joint_time_scaling", "plots", "payload_known",
+                     "friction_feedforward"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise SettingsError(f"ExecutorSettings.{name} must be true or false, got "
                                     f"{getattr(self, name)!r}")

@@ -166,7 +166,7 @@ def test_sigint_brakes_the_arm_then_writes_the_whole_log(tmp_path):
     out = tmp_path / "run"
     env = dict(os.environ, MPLBACKEND="Agg")
     proc = subprocess.Popen([sys.executable, "-m", "executor", "track", str(CIRCLE), "--out",
-                             str(out), "--no-plots"], cwd=ROOT, env=env,
+                             str(out), "--no-plots", "--plant", "ideal"], cwd=ROOT, env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     # Once the run is in its loop (its first log part is written, ~4 s into the plan).
     parts = staging_path(out) / "log.parts"
