@@ -66,6 +66,10 @@ def _panda(settings: ExecutorSettings, robot: PandaModel) -> Plant:
                       parameters=parameters)
 
 
+#: ``name -> (kp, kd)``: the computed-torque gains a run on the plant takes by default (1/s^2,
+#: 1/s), critically damped (docs/design.md, "Executor: gains for the realistic plant").
+PLANT_GAINS: dict[str, tuple[float, float]] = {"ideal": (900.0, 60.0), "panda": (2500.0, 100.0)}
+
 #: ``name -> factory(settings, robot)``: a factory reads what it needs from the run's settings
 #: (rate, GUI, scene, its own parameters) and the controller's model (URDF, joint names).
 PLANTS: dict[str, Callable[[ExecutorSettings, PandaModel], Plant]] = {"ideal": _ideal,
@@ -113,6 +117,6 @@ def controller_model(settings: ExecutorSettings, robot: PandaModel | None = None
     return PandaModel(plant_urdf(source, inertials={}, payload=payload))
 
 
-__all__ = ["MISMATCH_STREAM", "PLANTS", "controller_friction", "controller_model",
+__all__ = ["MISMATCH_STREAM", "PLANTS", "PLANT_GAINS", "controller_friction", "controller_model",
            "controller_rate_limit", "make_plant",
            "mismatch_factors"]

@@ -21,7 +21,7 @@ from controllers.errors import ControllerError
 from controllers.settings import IKSettings
 from controllers.solvers import SUPPORTED_SOLVERS, check_solver
 from executor.errors import SettingsError
-from executor.plants import PLANTS
+from executor.plants import PLANT_GAINS, PLANTS
 from executor.sim import SceneBox
 
 #: Control and simulation rates accepted (Hz): below 100 Hz the computed-torque loop at the
@@ -85,8 +85,11 @@ class ExecutorSettings:
         Largest distance between the executed TCP and the (time-scaled) plan for a run to count
         as ``ok`` (m), in (0, 1]; beyond it the run ends ``deviated`` (docs/design.md,
         "Executor: honest status and collisions").
-    kp, kd : float
-        Computed-torque gains (1/s^2, 1/s); the default is critically damped at 30 rad/s.
+    kp, kd : float or None
+        Computed-torque gains (1/s^2, 1/s); None takes the plant's
+        (:data:`executor.plants.PLANT_GAINS`, critically damped at 30 rad/s on the ideal plant,
+        50 rad/s on the panda plant; docs/design.md, "Executor: gains for the realistic
+        plant").
     time_scaling : bool
         Slow infeasible plans down; if False they are shaped (delayed locally) instead.
     joint_time_scaling : bool
@@ -154,8 +157,8 @@ class ExecutorSettings:
     stop_s: float = 1.0
     max_tracking_error_m: float = 0.02
     max_deviation_m: float = 0.005
-    kp: float = 900.0
-    kd: float = 60.0
+    kp: float | None = None
+    kd: float | None = None
     time_scaling: bool = True
     joint_time_scaling: bool = True
     time_scaling_margin: float = 0.8
@@ -178,6 +181,10 @@ class ExecutorSettings:
     ik: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        gains = PLANT_GAINS.get(self.plant, PLANT_GAINS["ideal"])
+        for name, default in zip(("kp", "kd"), gains, strict=True):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
         for name, (low, high, low_inclusive) in RANGES.items():
             _check_range(name, getattr(self, name), low, high, low_inclusive)
         for name in _OPTIONAL:

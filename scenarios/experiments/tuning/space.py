@@ -48,7 +48,10 @@ SEARCH_SPACE: tuple[Knob, ...] = (
     Knob("ik.orientation_gain", 5.0, 500.0),  # 1/s
     Knob("ik.damping", 1e-8, 1e-2),  # Levenberg-Marquardt, relative to translation rows
     Knob("ik.posture_weight", 1e-6, 1e-1),  # relative to translation rows
-    Knob("kp", 100.0, 4000.0),  # computed-torque stiffness, 1/s^2
+    # Computed-torque stiffness (1/s^2), up to 100 rad/s: on the panda plant the period of delay
+    # and the torque-rate limit bound what helps (docs/design.md, "Executor: gains for the
+    # realistic plant").
+    Knob("kp", 100.0, 10000.0),
     Knob("damping_ratio", 0.5, 1.5, log=False),  # kd = 2 damping_ratio sqrt(kp)
     # Shaping limits from well below a slow plan's peaks up to the Panda's own (m/s, m/s^2,
     # m/s^3): only the lower part of each range changes anything.
@@ -139,6 +142,7 @@ def suggest_settings(trial: optuna.trial.BaseTrial, base: ExecutorSettings) -> E
 
 
 def tuning_settings(seed: int = 0, **overrides: Any) -> ExecutorSettings:
-    """The fixed part of every trial's settings: no time scaling, no plots, ``seed``."""
-    return ExecutorSettings(**{"seed": seed, "time_scaling": False, "plots": False,
-                               **overrides})
+    """The fixed part of every trial's settings: the realistic plant, no time scaling, no
+    plots, ``seed``."""
+    return ExecutorSettings(**{"seed": seed, "plant": "panda", "time_scaling": False,
+                               "plots": False, **overrides})
