@@ -17,13 +17,16 @@ preempting this one do not inflate.
   velocity limits, no logging; its real-time factor against ours;
 - the same run of ours end to end once (setup, time scaling, loop, ``log.parquet`` and
   ``summary.json`` written; no plots);
+- ours on the realistic plant (``plant="panda"``, its preset's gains): the loop tick against
+  the ideal plant's (``panda_vs_ideal_tick_ratio``);
 - the split of our tick from one more run whose simulator, controller and shaper are wrapped in
   timers: simulator, QP (:class:`~controllers.FusedDiffIKController`), ruckig and the rest
   (joint control, kinematics for the watchdog, recording, estimation, bookkeeping and the
   record's completion), in µs per tick (means, so that they add up to the wall time).
 
 Targets: ours >= 1.8 x the pink loop's real-time factor; our tick <= 4.5 x the bare step; a
-real-time factor of at least 12 (a quiet-machine number: ``load_average`` is reported).
+real-time factor of at least 12 (a quiet-machine number: ``load_average`` is reported); the
+panda plant's tick <= 1.15 x the ideal plant's.
 
 Usage: ``python bench/executor_bench.py [--runs N]``
 """
@@ -52,6 +55,8 @@ from executor.sim import PandaSim  # noqa: E402
 TARGET_RTF = 12.0
 TARGET_VS_PINK = 1.8
 TARGET_TICK_VS_STEP = 4.5
+#: The realistic plant (friction, delay, rate limit) may cost at most 15 % more per tick.
+TARGET_PANDA_VS_IDEAL = 1.15
 PLAN = Path(__file__).resolve().parents[1] / "plans" / "circle.csv"
 CAVEAT = ("Shared machine: absolute times grow with its load (see load_average); the ratios to "
           "the bare simulator step and to the pink loop of the same run are the comparable "
@@ -180,11 +185,14 @@ def main(argv: list[str] | None = None) -> dict:
     load_before = os.getloadavg()
     robot = PandaModel()
     plan = load_plan(PLAN)
-    settings = ExecutorSettings(plots=False)
-    ours, pinks, baselines = [], [], []
+    settings = ExecutorSettings(plant="ideal", plots=False)
+    # The realistic plant at its own preset (its gains, the rate box in the controller).
+    panda_settings = ExecutorSettings(plant="panda", plots=False)
+    ours, pinks, baselines, pandas = [], [], [], []
     for _ in range(args.runs):
         baselines.append(bare_sim_step_us(robot))
         ours.append(execute(plan, settings, robot=robot).summary)
+        pandas.append(execute(plan, panda_settings, robot=robot).summary)
         pinks.append(pink_loop(plan, settings, robot))
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -204,6 +212,9 @@ def main(argv: list[str] | None = None) -> dict:
     # The same in process CPU time, which other processes preempting this one do not inflate.
     tick_cpu_us = float(np.median([1e6 * r["cpu_time_s"] / n for r in ours]))
     pink_tick_cpu_us = float(np.median([1e6 * p["cpu_s"] / p["n_ticks"] for p in pinks]))
+    panda_tick_us = float(np.median([1e6 * r["wall_time_s"] / r["n_ticks"] for r in pandas]))
+    panda_tick_cpu_us = float(np.median([1e6 * r["cpu_time_s"] / r["n_ticks"] for r in pandas]))
+    panda_ratio = panda_tick_us / tick_us
     report = {
         "benchmark": "executor closed loop, shipped circle (9 s), 1 kHz, DAQP",
         "status": s["status"],
@@ -230,6 +241,12 @@ def main(argv: list[str] | None = None) -> dict:
                       "loop_tick_cpu_us": round(pink_tick_cpu_us, 2)},
         "ours_vs_pink_real_time_factor_ratio": round(vs_pink, 3),
         "ours_vs_pink_real_time_factor_ratio_cpu": round(pink_tick_cpu_us / tick_cpu_us, 3),
+        "panda_plant": {"status": pandas[0]["status"],
+                        "loop_tick_us": round(panda_tick_us, 2),
+                        "loop_tick_cpu_us": round(panda_tick_cpu_us, 2),
+                        "tracking_rms_mm": round(pandas[0]["tracking_rms_mm"], 4)},
+        "panda_vs_ideal_tick_ratio": round(panda_ratio, 3),
+        "panda_vs_ideal_tick_ratio_cpu": round(panda_tick_cpu_us / tick_cpu_us, 3),
         "tick_split_us": split,
         "split_vs_sim_step_ratio": {key.removesuffix("_us"): round(value / baseline_us, 3)
                                     for key, value in split.items()},
@@ -240,10 +257,12 @@ def main(argv: list[str] | None = None) -> dict:
         "cpu_count": os.cpu_count(),
         "caveat": CAVEAT,
         "targets": {"real_time_factor": TARGET_RTF, "ours_vs_pink": TARGET_VS_PINK,
-                    "loop_tick_vs_sim_step": TARGET_TICK_VS_STEP},
+                    "loop_tick_vs_sim_step": TARGET_TICK_VS_STEP,
+                    "panda_vs_ideal_tick": TARGET_PANDA_VS_IDEAL},
         "targets_met": {"real_time_factor": bool(rtf >= TARGET_RTF),
                         "ours_vs_pink": bool(vs_pink >= TARGET_VS_PINK),
-                        "loop_tick_vs_sim_step": bool(tick_vs_step <= TARGET_TICK_VS_STEP)},
+                        "loop_tick_vs_sim_step": bool(tick_vs_step <= TARGET_TICK_VS_STEP),
+                        "panda_vs_ideal_tick": bool(panda_ratio <= TARGET_PANDA_VS_IDEAL)},
     }
     print(json.dumps(report))
     return report
