@@ -97,13 +97,16 @@ def add_plant_options(p: argparse.ArgumentParser) -> None:
                    metavar=("X", "Y", "Z"), help="payload centre of mass, hand frame (m)")
     p.add_argument("--payload-known", action="store_true",
                    help="the controller's model carries the payload too")
+    p.add_argument("--friction-feedforward", action="store_true",
+                   help="panda: the controller adds the identified joint friction to its torque")
 
 
 def plant_settings(args: argparse.Namespace) -> dict:
     """The :class:`~executor.settings.ExecutorSettings` fields of :func:`add_plant_options`."""
     return {"plant": args.plant, "mismatch": args.mismatch,
             "payload_mass_kg": args.payload_mass, "payload_com_m": tuple(args.payload_com),
-            "payload_known": args.payload_known}
+            "payload_known": args.payload_known,
+            "friction_feedforward": args.friction_feedforward}
 _REPLACEABLE = (None, int, float, str, Path)
 
 

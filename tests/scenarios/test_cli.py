@@ -215,7 +215,8 @@ def test_batch_command_in_its_own_process_runs_in_worker_processes(tmp_path, pla
 
 @pytest.mark.slow
 def test_executor_run_writes_the_folder_and_model_figures(tmp_path, capsys):
-    code = executor_cli.main(["run", "table-touch", "--out", str(tmp_path), "--seed", "1"],
+    code = executor_cli.main(["run", "table-touch", "--out", str(tmp_path), "--seed", "1",
+                              "--plant", "ideal"],
                              extra_commands=[add_run_parser])
     assert code == 0
     assert "status ok" in capsys.readouterr().out
