@@ -12,6 +12,7 @@ at large speeds. It opposes motion: the joint feels ``tau_motor - tau_f(qd)``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -37,11 +38,19 @@ class GazFriction:
         self.phi = np.asarray(GAZ_PHI)
         self.alpha = np.asarray(GAZ_ALPHA)
         self._offset = self.a / (1.0 + np.exp(-self.alpha * self.phi))
+        self._a_list, self._phi_list = self.a.tolist(), self.phi.tolist()
+        self._alpha_list, self._offset_list = self.alpha.tolist(), self._offset.tolist()
 
     def torque(self, dq: np.ndarray | Sequence[float]) -> np.ndarray:
         """Friction torque (N m) at joint velocities ``dq`` (rad/s), shape ``(7,)``."""
         dq = np.asarray(dq, dtype=float)
         return self.a / (1.0 + np.exp(-self.alpha * (dq + self.phi))) - self._offset
+
+    def torque_list(self, dq: Sequence[float]) -> list[float]:
+        """:meth:`torque` on a list, in plain Python (the 1 kHz loop's fast path; tested equal)."""
+        return [a / (1.0 + math.exp(-al * (v + p))) - o
+                for v, a, p, al, o in zip(dq, self._a_list, self._phi_list, self._alpha_list,
+                                          self._offset_list, strict=True)]
 
     def describe(self) -> dict:
         """The law's parameters, JSON-friendly."""

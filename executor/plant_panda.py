@@ -69,9 +69,11 @@ class PandaPlant(PandaSim):
         self.tau_rate_max = float(tau_rate_max)
         self.parameters = dict(parameters or {})
         self._dtau = self.tau_rate_max * self.dt
-        self._pending: np.ndarray | None = None
-        self._acting: np.ndarray | None = None
-        self.friction_last = np.zeros(len(self.joint_indices))
+        self._tau_max_list = self.tau_max.tolist()
+        self._pending: list[float] | None = None
+        self._acting: list[float] | None = None
+        self._dq: list[float] | None = None
+        self.friction_last = [0.0] * len(self.joint_indices)
 
     @property
     def description(self) -> dict:
@@ -85,7 +87,14 @@ class PandaPlant(PandaSim):
     def reset(self, q: Sequence[float], dq: Sequence[float] | None = None) -> None:
         """Place the arm and clear the interface's history (no command in flight)."""
         super().reset(q, dq)
-        self._pending = self._acting = None
+        self._pending = self._acting = self._dq = None
+
+    def state(self) -> tuple[list[float], list[float]]:
+        """The joint state (see :class:`~executor.sim.PandaSim`); kept for the next step's
+        friction, so that a loop reading the state after every step pays one readout."""
+        q, dq = super().state()
+        self._dq = dq
+        return q, dq
 
     def step(self, torques: np.ndarray | Sequence[float]) -> list[float]:
         """Queue ``torques`` (N m) and advance one period under the previous command.
@@ -93,21 +102,28 @@ class PandaPlant(PandaSim):
         The first command after :meth:`reset` also acts in its own period (as if the arm had
         been holding it). Returns the motor torques that acted (N m).
         """
-        cmd = np.array(torques, dtype=float)
-        if cmd.shape != self.tau_max.shape or not math.isfinite(float(cmd.sum())):
-            raise SimulationError(f"need {self.tau_max.size} finite joint torques, got "
-                                  f"{list(torques)} at step {self.n_steps}")
+        cmd = torques.tolist() if isinstance(torques, np.ndarray) else [float(x) for x in torques]
+        limits = self._tau_max_list
+        if len(cmd) != len(limits) or not (math.isfinite(sum(cmd))
+                                           or all(map(math.isfinite, cmd))):
+            raise SimulationError(f"need {len(limits)} finite joint torques, got {cmd} at step "
+                                  f"{self.n_steps}")
         if self._pending is None:
             self._pending = cmd
-            self._acting = np.clip(cmd, -self.tau_max, self.tau_max)
-        target, self._pending = self._pending, cmd
-        acting = np.clip(target, self._acting - self._dtau, self._acting + self._dtau)
-        np.clip(acting, -self.tau_max, self.tau_max, out=acting)
+            self._acting = [-m if x < -m else m if x > m else x
+                            for x, m in zip(cmd, limits, strict=True)]
+        target, self._pending, d = self._pending, cmd, self._dtau
+        acting = []
+        # Comparisons, not min/max (as in the controller): rate box, then the torque limits.
+        for x, a, m in zip(target, self._acting, limits, strict=True):
+            x = a + d if x > a + d else a - d if x < a - d else x
+            acting.append(-m if x < -m else m if x > m else x)
         self._acting = acting
-        _, dq = self.state()
-        self.friction_last = self.friction.torque(dq)
-        super().step((acting - self.friction_last).tolist())
-        return acting.tolist()
+        dq = self._dq if self._dq is not None else PandaSim.state(self)[1]
+        self._dq = None
+        self.friction_last = friction = self.friction.torque_list(dq)
+        super().step([a - f for a, f in zip(acting, friction, strict=True)])
+        return acting
 
 
 __all__ = ["TAU_RATE_MAX", "PandaPlant"]

@@ -99,6 +99,9 @@ def test_friction_is_the_published_law_at_sampled_velocities():
         np.testing.assert_allclose(friction.torque(dq), law, rtol=1e-12, atol=1e-15)
     assert np.all(friction.torque(np.full(7, 2.0)) > 0) and np.all(
         friction.torque(np.full(7, -2.0)) < 0)  # it opposes motion
+    dq = rng.uniform(-2.5, 2.5, 7)
+    np.testing.assert_allclose(friction.torque_list(dq.tolist()), friction.torque(dq),
+                               rtol=1e-13, atol=1e-15)  # the loop's fast path
     np.testing.assert_allclose(GazFriction(np.full(7, 1.1)).torque(np.ones(7)),
                                1.1 * friction.torque(np.ones(7)))
 
