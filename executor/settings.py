@@ -21,7 +21,7 @@ from controllers.errors import ControllerError
 from controllers.settings import IKSettings
 from controllers.solvers import SUPPORTED_SOLVERS, check_solver
 from executor.errors import SettingsError
-from executor.plants import PLANTS
+from executor.plants import PLANT_GAINS, PLANTS
 from executor.sim import SceneBox
 
 #: Control and simulation rates accepted (Hz): below 100 Hz the computed-torque loop at the
@@ -50,7 +50,11 @@ RANGES: dict[str, tuple[float | None, float | None, bool]] = {
     "estimator_accel_std": (0.0, 1e3, False),
     "max_plan_duration_s": (0.0, None, False),
     "max_log_mb": (0.0, None, False),
+    "mismatch": (0.0, 0.5, True),
+    "payload_mass_kg": (0.0, 3.0, True),
 }
+#: Largest distance of a payload's centre of mass from the hand frame (m).
+MAX_PAYLOAD_OFFSET_M = 0.5
 _OPTIONAL = ("cartesian_v_max", "cartesian_a_max", "cartesian_j_max")
 
 
@@ -81,8 +85,11 @@ class ExecutorSettings:
         Largest distance between the executed TCP and the (time-scaled) plan for a run to count
         as ``ok`` (m), in (0, 1]; beyond it the run ends ``deviated`` (docs/design.md,
         "Executor: honest status and collisions").
-    kp, kd : float
-        Computed-torque gains (1/s^2, 1/s); the default is critically damped at 30 rad/s.
+    kp, kd : float or None
+        Computed-torque gains (1/s^2, 1/s); None takes the plant's
+        (:data:`executor.plants.PLANT_GAINS`, critically damped at 30 rad/s on the ideal plant,
+        50 rad/s on the panda plant; docs/design.md, "Executor: gains for the realistic
+        plant").
     time_scaling : bool
         Slow infeasible plans down; if False they are shaped (delayed locally) instead.
     joint_time_scaling : bool
@@ -108,8 +115,23 @@ class ExecutorSettings:
     max_log_mb : float
         Largest log a run may allocate (MB), > 0; default 1024 MB (about 18 minutes at 1 kHz).
     plant : str
-        The simulated arm, one of :data:`executor.plants.PLANTS` (``"ideal"``: the controller's
-        own model in PyBullet).
+        The simulated arm, one of :data:`executor.plants.PLANTS`: ``"ideal"`` (the controller's
+        own model in PyBullet, the library default) or ``"panda"`` (the identified Panda with
+        friction and Franka's actuation interface, the command line's default; docs/design.md,
+        "Executor: the realistic plant").
+    mismatch : float
+        ``panda`` only: seeded random scaling (stream of ``seed``) of each moving link's mass
+        and inertia and of each joint's friction by a factor in ``[1 - mismatch, 1 + mismatch]``,
+        in [0, 0.5].
+    payload_mass_kg : float
+        ``panda`` only: mass fixed to the hand (kg), in [0, 3] (the Panda's rated payload).
+    payload_com_m : tuple of float
+        Its centre of mass in the ``panda_hand`` frame (m), each within 0.5 m.
+    payload_known : bool
+        Whether the controller's model carries the payload too.
+    friction_feedforward : bool
+        ``panda`` only: the controller adds the identified joint friction (Gaz et al., at the
+        reference velocity) to its torque; the ideal plant has no friction to compensate.
     scene : tuple of dict
         Static boxes ``{"half_extents", "position", "rgba", "collision"}`` (see
         :class:`executor.sim.SceneBox`); the arm touching a box with ``collision`` true is the
@@ -135,8 +157,8 @@ class ExecutorSettings:
     stop_s: float = 1.0
     max_tracking_error_m: float = 0.02
     max_deviation_m: float = 0.005
-    kp: float = 900.0
-    kd: float = 60.0
+    kp: float | None = None
+    kd: float | None = None
     time_scaling: bool = True
     joint_time_scaling: bool = True
     time_scaling_margin: float = 0.8
@@ -149,11 +171,20 @@ class ExecutorSettings:
     max_plan_duration_s: float = DEFAULT_MAX_PLAN_DURATION_S
     max_log_mb: float = DEFAULT_MAX_LOG_MB
     plant: str = "ideal"
+    mismatch: float = 0.0
+    payload_mass_kg: float = 0.0
+    payload_com_m: tuple[float, float, float] = (0.0, 0.0, 0.1)
+    payload_known: bool = False
+    friction_feedforward: bool = False
     scene: tuple[Mapping[str, Any], ...] = ()
     plots: bool = True
     ik: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        gains = PLANT_GAINS.get(self.plant, PLANT_GAINS["ideal"])
+        for name, default in zip(("kp", "kd"), gains, strict=True):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, default)
         for name, (low, high, low_inclusive) in RANGES.items():
             _check_range(name, getattr(self, name), low, high, low_inclusive)
         for name in _OPTIONAL:
@@ -174,7 +205,16 @@ class ExecutorSettings:
                 or self.seed < 0):
             raise SettingsError(f"ExecutorSettings.seed must be an integer >= 0, got "
                                 f"{self.seed!r}")
-        for name in ("gui", "time_scaling", "joint_time_scaling", "plots"):
+        com = np.asarray(self.payload_com_m, dtype=float) if _numbers(self.payload_com_m) else None
+        if com is None or com.shape != (3,) or not np.all(np.abs(com) <= MAX_PAYLOAD_OFFSET_M):
+            raise SettingsError(f"ExecutorSettings.payload_com_m must be 3 numbers within "
+                                f"{MAX_PAYLOAD_OFFSET_M:g} m, got {self.payload_com_m!r}")
+        object.__setattr__(self, "payload_com_m", tuple(float(x) for x in com))
+        if self.plant == "ideal" and (self.mismatch > 0 or self.payload_mass_kg > 0):
+            raise SettingsError("ExecutorSettings: mismatch and payload_mass_kg need "
+                                "plant='panda' (the ideal plant is the controller's model)")
+        for name in ("gui", "time_scaling", "joint_time_scaling", "plots", "payload_known",
+                     "friction_feedforward"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise SettingsError(f"ExecutorSettings.{name} must be true or false, got "
                                     f"{getattr(self, name)!r}")
@@ -217,7 +257,15 @@ class ExecutorSettings:
         d = asdict(self)
         d["scene"] = [dict(s) if isinstance(s, Mapping) else asdict(s) for s in self.scene]
         d["ik"] = dict(self.ik)
+        d["payload_com_m"] = list(self.payload_com_m)
         return d
+
+
+def _numbers(value: object) -> bool:
+    try:
+        return bool(np.all(np.isfinite(np.asarray(value, dtype=float))))
+    except (TypeError, ValueError):
+        return False
 
 
 def _check_range(name: str, value: object, low: float | None, high: float | None,
@@ -237,5 +285,6 @@ def _check_range(name: str, value: object, low: float | None, high: float | None
                             f"{bracket}{0.0 if low is None else low:g}, {upper}, got {value!r}")
 
 
-__all__ = ["DEFAULT_MAX_LOG_MB", "DEFAULT_MAX_PLAN_DURATION_S", "MAX_PHASE_S", "RANGES",
+__all__ = ["DEFAULT_MAX_LOG_MB", "DEFAULT_MAX_PLAN_DURATION_S", "MAX_PAYLOAD_OFFSET_M",
+           "MAX_PHASE_S", "RANGES",
            "RATE_RANGE_HZ", "ExecutorSettings"]
