@@ -71,7 +71,8 @@ def test_params_map_onto_executor_and_ik_settings():
                         "damping_ratio": 0.7, "cartesian_a_max": 2.0})
     s = settings_from_params(params, BASE)
     expected = ExecutorSettings(
-        seed=0, plant="panda", settle_s=0.1, time_scaling=False, plots=False, kp=400.0, kd=2 * 0.7 * 20.0,
+        seed=0, plant="panda", settle_s=0.1, time_scaling=False, plots=False, kp=400.0,
+        kd=2 * 0.7 * 20.0,
         cartesian_v_max=0.15, cartesian_a_max=2.0, cartesian_j_max=5.0,
         ik={"position_gain": 50.0, "orientation_gain": 5.0, "damping": 1e-8,
             "posture_weight": 0.01})
