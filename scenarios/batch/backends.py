@@ -34,13 +34,12 @@ def run_joblib(items: list[Item], jobs: int, stop: StopFlag | None = None
 
     ``stop`` (set on SIGINT) stops submitting: the items not started yet are not yielded.
     """
-    from joblib.externals.loky import ProcessPoolExecutor
     from joblib.externals.loky.process_executor import BrokenProcessPool
 
     queue = deque(items)
     while queue and not _stopped(stop):
         suspects: list[Item] = []
-        pool = ProcessPoolExecutor(max_workers=jobs)
+        pool = _shared_pool(jobs)
         try:
             pending: dict[Future, Item] = {}
             while pending or (queue and not suspects and not _stopped(stop)):
@@ -55,9 +54,27 @@ def run_joblib(items: list[Item], jobs: int, stop: StopFlag | None = None
                     except BrokenProcessPool:
                         suspects.append(item)
         finally:
-            pool.shutdown(wait=True, kill_workers=bool(suspects))
+            if suspects:
+                _POOL.clear()
+                pool.shutdown(wait=True, kill_workers=True)
         for item in sorted(suspects, key=lambda it: it[0]):
             yield _run_isolated(item)
+
+
+#: The process pool of the last batch, reused by the next one of the same size: its workers
+#: keep their imports and robot model (starting them costs seconds). Not loky's reusable
+#: executor, which joblib's own Parallel shares and expects to have made itself.
+_POOL: dict[str, Any] = {}
+
+
+def _shared_pool(jobs: int) -> Any:
+    from joblib.externals.loky import ProcessPoolExecutor
+
+    if _POOL.get("jobs") != jobs:
+        if "pool" in _POOL:
+            _POOL.pop("pool").shutdown(wait=True)
+        _POOL.update(pool=ProcessPoolExecutor(max_workers=jobs), jobs=jobs)
+    return _POOL["pool"]
 
 
 def _run_isolated(item: Item) -> tuple[int, dict]:
