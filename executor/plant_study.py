@@ -41,9 +41,7 @@ def measure(plan, settings: ExecutorSettings) -> dict:
 
 def plot_sensitivity(rows: list[dict], path: Path) -> None:
     """Tracking RMS and executed / planned MSA against the mismatch scale (mean and range)."""
-    import matplotlib
-    matplotlib.use("Agg")
-    from matplotlib.figure import Figure
+    from matplotlib.figure import Figure  # the object-oriented API: no backend switch
 
     fig = Figure(figsize=(9, 3.6), layout="constrained")
     axes = fig.subplots(1, 2)
