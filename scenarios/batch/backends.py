@@ -1,35 +1,40 @@
 """Where the plans of :func:`scenarios.batch.run_batch` execute: joblib's process pool or Ray.
 
 Both runners yield ``(batch_index, summary)`` pairs as the executions finish, in any order;
-the workers run :func:`scenarios.batch.worker.run_item`. Ray is imported only when asked for
+the workers run ``fn``, :func:`scenarios.batch.worker.run_item` or
+:func:`~scenarios.batch.worker.run_item_with_track`. Ray is imported only when asked for
 (:func:`_import_ray`), and :func:`ray_cluster` joins a running cluster for the CLI.
 """
 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from typing import Any
 
 from scenarios.batch.worker import Item, crashed_summary, run_item
 from scenarios.errors import ScenarioInputError
 
+Worker = Callable[[Item], tuple[int, dict]]
 
-def run_joblib(items: list[Item], jobs: int) -> Iterator[tuple[int, dict]]:
+
+def run_joblib(items: list[Item], jobs: int, fn: Worker = run_item
+               ) -> Iterator[tuple[int, dict]]:
     from joblib import Parallel, delayed
 
     # Unordered: the progress bar advances as runs finish; the index puts them back in order.
     parallel = Parallel(n_jobs=jobs, backend="loky", return_as="generator_unordered")
-    return parallel(delayed(run_item)(item) for item in items)
+    return parallel(delayed(fn)(item) for item in items)
 
 
-def run_ray(items: list[Item], jobs: int) -> Iterator[tuple[int, dict]]:
+def run_ray(items: list[Item], jobs: int, fn: Worker = run_item
+            ) -> Iterator[tuple[int, dict]]:
     ray = _import_ray()
     started = not ray.is_initialized()
     if started:
         ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
     try:
-        remote = ray.remote(num_cpus=1)(run_item)
+        remote = ray.remote(num_cpus=1)(fn)
         pending: dict[Any, Item] = {}
         queue = list(items)
         while queue or pending:

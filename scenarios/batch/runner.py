@@ -40,7 +40,7 @@ from executor.errors import PlanError
 from executor.plan import Plan, load_plan
 from executor.settings import ExecutorSettings
 from scenarios.batch.backends import run_joblib, run_ray
-from scenarios.batch.worker import run_item
+from scenarios.batch.worker import run_item, run_item_with_track
 from scenarios.errors import ScenarioInputError
 
 BACKENDS = ("joblib", "ray", "serial")
@@ -49,7 +49,8 @@ BACKENDS = ("joblib", "ray", "serial")
 def run_batch(plans: Sequence[Plan | str | Path],
               settings: ExecutorSettings | Sequence[ExecutorSettings] | None = None,
               jobs: int = 1, backend: str = "joblib", out_dir: str | Path | None = None,
-              progress: bool = True, *, spawn_seeds: bool = True) -> list[dict]:
+              progress: bool = True, *, spawn_seeds: bool = True, keep_track: bool = False,
+              desc: str = "batch") -> list[dict]:
     """Execute plans in parallel and return their summaries in input order.
 
     Parameters
@@ -71,6 +72,12 @@ def run_batch(plans: Sequence[Plan | str | Path],
         Give plan ``i`` the seed ``SeedSequence(seed, spawn_key=(i,))`` derived from its
         settings' seed, so rollouts with measurement noise are independent yet reproducible;
         False keeps every plan on its settings' own seed (common random numbers).
+    keep_track : bool
+        Add each summary's ``"track"``: the executed TCP position and acceleration at the
+        plan's own times (:func:`scenarios.batch.worker.executed_on_plan_times`; arrays, not
+        JSON), for experiments that score what the arm did.
+    desc : str
+        Label of the progress bar.
 
     Returns
     -------
@@ -103,14 +110,15 @@ def run_batch(plans: Sequence[Plan | str | Path],
              for i, (plan, s) in enumerate(zip(plans, settings_list, strict=True))]
     if not items:
         return []
+    fn = run_item_with_track if keep_track else run_item
     if backend == "joblib" and jobs != 1:
-        results = run_joblib(items, jobs)
+        results = run_joblib(items, jobs, fn)
     elif backend == "ray":
-        results = run_ray(items, jobs)
+        results = run_ray(items, jobs, fn)
     else:
-        results = map(run_item, items)
+        results = map(fn, items)
     summaries: list[dict | None] = [None] * len(items)
-    with tqdm(total=len(items), desc="batch", unit="run", disable=not progress) as bar:
+    with tqdm(total=len(items), desc=desc, unit="run", disable=not progress) as bar:
         for index, summary in results:
             summaries[index] = summary
             bar.update(1)

@@ -1,7 +1,9 @@
 """One item of a batch executed in a worker: :func:`run_item`, the function every backend runs.
 
 It lives in its own importable module, so joblib's and Ray's workers find it by name whatever
-module the launching process runs as ``__main__``.
+module the launching process runs as ``__main__``. :func:`run_item_with_track` also returns the
+executed TCP motion on the plan's own time grid (:func:`executed_on_plan_times`), for
+experiments that score what the arm did rather than the summary alone.
 """
 
 from __future__ import annotations
@@ -9,8 +11,10 @@ from __future__ import annotations
 import functools
 import logging
 
+import numpy as np
+
 from controllers.panda import PandaModel
-from executor.loop import execute
+from executor.loop import ExecutionResult, execute
 from executor.plan import Plan
 from executor.settings import ExecutorSettings
 
@@ -26,11 +30,16 @@ def _robot() -> PandaModel:
     return PandaModel()
 
 
+def _execute(item: Item) -> ExecutionResult:
+    index, plan, settings, run_dir = item
+    return execute(plan, settings, run_dir, robot=_robot())
+
+
 def run_item(item: Item) -> tuple[int, dict]:
     """Execute one plan; an exception becomes a ``"crashed"`` summary, never escapes."""
-    index, plan, settings, run_dir = item
+    index, plan, _, run_dir = item
     try:
-        summary = dict(execute(plan, settings, run_dir, robot=_robot()).summary)
+        summary = dict(_execute(item).summary)
     except Exception as exc:  # one broken execution must not take the batch down with it
         logging.getLogger(__name__).warning("%s: execution raised %s: %s", plan.source,
                                             type(exc).__name__, exc)
@@ -38,6 +47,52 @@ def run_item(item: Item) -> tuple[int, dict]:
     summary["batch_index"] = index
     summary["run_dir"] = run_dir
     return index, summary
+
+
+def run_item_with_track(item: Item) -> tuple[int, dict]:
+    """As :func:`run_item`, with the summary's ``"track"``: :func:`executed_on_plan_times`."""
+    index, plan, _, run_dir = item
+    try:
+        result = _execute(item)
+        summary = dict(result.summary)
+        summary["track"] = executed_on_plan_times(result)
+    except Exception as exc:  # as run_item
+        logging.getLogger(__name__).warning("%s: execution raised %s: %s", plan.source,
+                                            type(exc).__name__, exc)
+        return crashed_summary(item, exc)
+    summary["batch_index"] = index
+    summary["run_dir"] = run_dir
+    return index, summary
+
+
+def executed_on_plan_times(result: ExecutionResult) -> dict[str, np.ndarray | bool]:
+    """The executed TCP position (m) and acceleration (m/s^2) at the plan's own times.
+
+    The tracking phase is mapped back to plan time through the run's time scaling
+    (t_plan = (t - t_start) / factor), so a slowed-down run is compared point for point with
+    its plan; the accelerations are the executed ones, in real time. A run stopped by a fault
+    holds where it came to rest (position held, zero acceleration) for the rest of the plan,
+    and a run that never started stays at the plan's first point.
+
+    Returns
+    -------
+    dict
+        ``"t"`` (n,) s, ``"position"`` (n, 3) m, ``"acceleration"`` (n, 3) m/s^2, and
+        ``"tracked"`` (bool): whether any tick was tracked.
+    """
+    times = np.asarray(result.plan.t, float)
+    first = np.asarray(result.plan.position, float)[0]
+    pos = np.tile(first, (len(times), 1))
+    acc = np.zeros((len(times), 3))
+    log = result.log
+    track = log.phase_mask("track") if len(log) else np.zeros(0, bool)
+    if track.any():
+        t = log["t"][track]
+        tt = (t - t[0]) / float(result.summary.get("time_scaling") or 1.0)
+        for d in range(3):
+            pos[:, d] = np.interp(times, tt, log["tcp_pos"][track, d])
+            acc[:, d] = np.interp(times, tt, log["tcp_acc"][track, d], right=0.0)
+    return {"t": times, "position": pos, "acceleration": acc, "tracked": bool(track.any())}
 
 
 def crashed_summary(item: Item, exc: BaseException) -> tuple[int, dict]:

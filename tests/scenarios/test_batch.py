@@ -172,3 +172,34 @@ def test_bad_plan_items_are_rejected_before_anything_runs(tmp_path):
         run_batch(circle_plan())
 
 
+
+
+def test_kept_tracks_are_the_executed_motion_on_the_plans_times(plans):
+    """keep_track: the executed TCP at the plan's own times, the log resampled independently."""
+    robot = PandaModel()
+    ok, far = plans[0], plans[1]
+    summaries = run_batch([ok, far], SETTINGS, backend="serial", progress=False,
+                          keep_track=True)
+    track = summaries[0]["track"]
+    assert track["tracked"] and track["position"].shape == (ok.n_points, 3)
+    np.testing.assert_array_equal(track["t"], ok.t)
+    # Against the run's own log: the tracking phase at plan time (t - t_start) / factor; this
+    # plan is slowed down, so the mapping matters.
+    res = execute(ok, dataclasses.replace(SETTINGS, seed=spawned_seed(7, 0)), robot=robot)
+    factor = res.summary["time_scaling"]
+    assert factor > 1.05
+    mask = res.log.phase_mask("track")
+    t_log = (res.log["t"][mask] - res.log["t"][mask][0]) / factor
+    for i in (0, ok.n_points // 2, ok.n_points - 1):
+        k = int(np.argmin(np.abs(t_log - ok.t[i])))  # the nearest tick, within half a period
+        np.testing.assert_allclose(track["position"][i], res.log["tcp_pos"][mask][k], atol=3e-4)
+    # The arm followed the plan: the executed path lies within a millimetre of it.
+    assert np.abs(track["position"] - ok.position).max() < 1e-3
+    # A plan whose first point is out of reach never starts: it stays at its first point.
+    stay = summaries[1]["track"]
+    assert not stay["tracked"] and summaries[1]["status"] == "unreachable"
+    np.testing.assert_array_equal(stay["position"], np.tile(far.position[0], (far.n_points, 1)))
+    assert not np.any(stay["acceleration"])
+    # Without keep_track nothing changes in the summaries.
+    plain = run_batch([ok], SETTINGS, backend="serial", progress=False)
+    assert "track" not in plain[0]
