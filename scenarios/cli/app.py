@@ -11,11 +11,11 @@ from __future__ import annotations
 import logging
 from collections.abc import Sequence
 
-from scenarios.cli import batch, figures, msa_table, quickstart, render, reps, tune
+from scenarios.cli import batch, figures, msa_table, quickstart, render, reps, targeting, tune
 from scenarios.cli.contract import BAD_INPUT_ERRORS, EPILOG, EXIT_OK, Parser, report_bad_input
 
 #: The command modules, in the order ``--help`` lists them.
-COMMANDS = (msa_table, reps, quickstart, tune, batch, render, figures)
+COMMANDS = (msa_table, reps, targeting, quickstart, tune, batch, render, figures)
 
 
 def build_parser() -> Parser:

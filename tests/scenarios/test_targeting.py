@@ -1,0 +1,124 @@
+"""Writhe targeting: the statistics on closed-form cases, the criterion on every case the model
+can target, and a control that shows the measurement can fail.
+
+Targetable (docs/design.md, "Writhe targeting"): feeding, table-touch, handwriting and shaking
+with its centre as context. Default shaking is not: its centre varies by +-2 cm between
+demonstrations, unexplained, so the demonstrations pass within millimetres of any axis through
+its loops and their writhe jumps with the side they pass on.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from model import WritheProMP
+from scenarios.errors import ScenarioInputError
+from scenarios.experiments.targeting import (
+    CASES,
+    MIN_R2,
+    SLOPE_RANGE,
+    fit_line,
+    targeting,
+    targeting_case,
+    targeting_stats,
+)
+from scenarios.tasks.registry import get_scenario
+
+TARGETABLE = ("feeding", "table-touch", "handwriting", "shaking-centre")
+
+
+def test_fit_line_against_scipy():
+    rng = np.random.default_rng(0)
+    x = rng.normal(size=50)
+    y = 0.8 * x + 0.3 + 0.2 * rng.normal(size=50)
+    slope, r2 = fit_line(x, y)
+    ref = stats.linregress(x, y)
+    assert slope == pytest.approx(ref.slope) and r2 == pytest.approx(ref.rvalue**2)
+
+
+def test_targeting_stats_on_a_closed_form_response():
+    levels = np.array([-2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 2.0])
+    # Direction 0 realizes 90 % of the ask, direction 1 all of it plus a bias of 0.2; each level
+    # has two samples at +-0.1 around its mean.
+    means = np.stack([0.9 * levels, levels + 0.2])
+    achieved = means[..., None] + np.array([-0.1, 0.1])
+    st = targeting_stats(levels, achieved)
+    assert st["direction_slopes"] == pytest.approx([0.9, 1.0])
+    assert st["direction_r2"] == pytest.approx([1.0, 1.0])
+    assert st["bias_at_0"] == pytest.approx(0.1)  # mean of |0| and |0.2|
+    inside = np.abs(levels) <= 1
+    slope, r2 = fit_line(np.r_[levels[inside], levels[inside]],
+                         np.r_[means[0, inside], means[1, inside]])
+    assert st["slope_inside"] == pytest.approx(slope) and st["r2_inside"] == pytest.approx(r2)
+    assert st["slope_inside"] == pytest.approx(0.95)
+    assert st["realized_at_2"] == pytest.approx(np.mean([0.9, 0.9, 1.1, 0.9]))
+    assert st["sample_scatter_inside"] == pytest.approx(0.1)
+
+
+@pytest.fixture(scope="module")
+def cases() -> dict[str, dict]:
+    return {name: targeting_case(CASES[name], samples=60, perturb_contexts=8, seed=0)
+            for name in (*TARGETABLE, "shaking")}
+
+
+@pytest.mark.parametrize("name", TARGETABLE)
+def test_the_writhe_can_be_targeted_within_the_demos_spread(cases, name):
+    st = cases[name]["conditioned"]["stats"]
+    assert SLOPE_RANGE[0] <= st["slope_inside"] <= SLOPE_RANGE[1], st
+    assert st["r2_inside"] >= MIN_R2, st
+    assert cases[name]["targetable"]
+    # Asking for more writhe, the trajectory gets more along every direction.
+    assert min(st["direction_slopes"]) > 0.5 and min(st["direction_r2"]) > 0.8
+
+
+@pytest.mark.parametrize("name", TARGETABLE)
+def test_perturb_moves_the_writhe_it_is_asked_to(cases, name):
+    st = cases[name]["perturb"]["stats"]
+    assert SLOPE_RANGE[0] <= st["slope_inside"] <= SLOPE_RANGE[1], st
+    assert st["r2_inside"] >= MIN_R2, st
+
+
+def test_default_shaking_is_reported_as_not_targetable(cases):
+    assert not cases["shaking"]["targetable"]
+
+
+def test_unconditioned_samples_do_not_follow_the_asked_writhe():
+    """The control: the same measurement on baseline samples (which ignore the ask) gives a slope
+    near zero, so the targeting slopes above are the conditioning's doing."""
+    scenario = get_scenario("handwriting")
+    demos = scenario.demos(None, np.random.default_rng([0, 0]))
+    model = WritheProMP(**scenario.model_defaults, random_state=0).fit(
+        list(demos.positions), None, times=list(demos.times))
+    levels = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
+    mu = model.writhe_distribution().mean
+    sd = np.sqrt(np.diag(model.writhe_distribution().cov))
+    rng = np.random.default_rng(1)
+    achieved = np.stack([[(model.writhe_vectors(model.sample(
+        60, mode="baseline", rng=rng).positions)[:, j] - mu[j]) / sd[j] for _ in levels]
+        for j in range(2)])
+    st = targeting_stats(levels, achieved)
+    assert abs(st["slope_inside"]) < 0.3
+
+
+def test_targeting_writes_its_outputs(tmp_path):
+    res = targeting(["handwriting"], samples=10, levels=(-1, 0, 1), directions=2,
+                    perturb_contexts=2, seeds=(0, 1), out=tmp_path)
+    saved = json.loads((tmp_path / "targeting.json").read_text())
+    assert [c["case"] for c in saved["cases"]] == ["handwriting"]
+    assert saved["over_seeds"][0]["seeds"] == [0, 1]
+    assert np.asarray(saved["cases"][0]["conditioned"]["achieved"]).shape == (2, 3, 10)
+    text = (tmp_path / "targeting.md").read_text()
+    assert "Over 2 demo sets" in text and "Perturb" in text
+    assert (tmp_path / "targeting.png").stat().st_size > 10_000
+    assert res["cases"][0]["writhe_dim"] >= 2
+
+
+def test_bad_targeting_settings_are_refused():
+    with pytest.raises(ScenarioInputError, match="unknown targeting case"):
+        targeting(["cooking"])
+    with pytest.raises(ScenarioInputError, match="two distinct values"):
+        targeting(["handwriting"], levels=(1.0, 2.0))
