@@ -1,63 +1,138 @@
-"""REPS learning of a new goal (Eq. (23), Fig. 16), with and without writhe modulation.
+"""REPS learning of a new goal (Eq. (23), Fig. 16): in weight space, with writhe modulation, and
+in writhe space, each beside its no-writhe controls.
 
 ``python -m scenarios reps --scenario feeding [--updates 10] [--samples 20] [--repetitions 10]
-[--execute] [--out DIR]``
+[--execute --jobs 2 --backend joblib] [--out DIR]``
 
-The scenario's model is learned without context (as in the paper's experiment); a new goal G is
-set (feeding: a plate position drawn from the valid range; context-free scenarios: the mean
-trajectory's midpoint moved 3 cm) and every trajectory tau is scored by Eq. (23),
+The demos are those of the scenario; a new goal G is set (feeding: a plate position drawn from
+the valid range; table-touch: a touch point; context-free scenarios: the mean trajectory's
+midpoint moved 3 cm) and every trajectory tau is scored by Eq. (23),
 R = -min_t ||y_t - G|| - lambda MSA(tau). The paper's lambda = 1/50 was chosen "so both terms
 have similar relevance for the early samples"; MSA's units here are not the paper's, so lambda
 is calibrated the same way (mean distance / mean MSA of the initial samples) unless
-``--msa-weight`` is given, and reported.
+``msa_weight`` is given, and reported.
 
-Search distributions, each updated by episodic REPS (:func:`model.reps.reps_update`, KL bound
-``--epsilon``) after every batch of ``--samples`` rollouts:
+Search distributions (:mod:`scenarios.experiments.search_spaces`), each updated by episodic REPS
+(:func:`model.reps.reps_update`, KL bound ``epsilon``) after every batch of ``samples``
+rollouts. In weight space, on the model learned without context as in the paper: ``baseline``,
+``mean``, ``shrunk(beta)``, ``writhe``, ``writhe-mean``, ``tempered(beta)``. Through the model
+learned with context (where the task has one): ``writhe-space`` ([w; s], omega ~ p(omega | w, s)),
+its no-writhe controls ``context-space`` ([s] alone) and ``pca-space`` ([v; s], v as many principal
+coordinates of the positions as the writhe has dimensions).
 
-- ``baseline``: a Gaussian over the ProMP weights omega, started at the demos' N(mu, Sigma).
-- ``writhe`` / ``writhe-mean`` / ``tempered(beta)``: a Gaussian over [w; omega], started at the
-  demos' writhe and weights; samples draw w from its marginal with the covariance scaled by 1,
-  0 or beta, then omega ~ p(omega | w) (Eq. (12)). The update refits the joint to the rollouts'
-  weights and the writhe *recomputed from their trajectories*, so it keeps describing how the
-  motion curls.
+The learning curve is the mean reward of each batch (updates 0..n), over repetitions.
+``execute`` scores what the simulated Panda executed instead of the plan: every update's rollouts
+of every mode and repetition go through the batch runner at once (``jobs``, ``backend``), each
+with its own executor seed, so the curves do not depend on the number of jobs.
 
-The learning curve is the mean reward of each batch (updates 0..n), over repetitions: mean and
-two standard deviations, as in Fig. 16. ``--execute`` scores the trajectories the simulated Panda
-executed instead of the planned ones (slow: one simulation per rollout).
-Outputs: ``reps.json``, ``reps.md``, ``reps_curves.png`` in ``--out``.
+Outputs: ``reps.json``, ``reps.md``, ``reps_curves.png`` in ``out``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 from tqdm.auto import tqdm
 
+from executor.settings import ExecutorSettings
 from model import WritheProMP, mean_squared_acceleration
-from model.gaussian import Gaussian
-from model.reps import reps_update
-from model.writhe_joint import WritheJoint
-from scenarios.experiments.outputs import markdown_table, write_json
-from scenarios.figures.canvas import save_png
+from scenarios.errors import ScenarioInputError
+from scenarios.experiments.effects import equal_variance_beta
+from scenarios.experiments.msa_table import label_key
+from scenarios.experiments.outputs import write_json
+from scenarios.experiments.provenance import execution_provenance
+from scenarios.experiments.reps_report import plot_curves, summary_rows, to_markdown
+from scenarios.experiments.rollouts import execute_trajectories, rollout_seed
+from scenarios.experiments.search_spaces import (
+    JointWritheSearch,
+    LatentSearch,
+    SearchDistribution,
+    WeightSearch,
+    pca_joint,
+)
 from scenarios.pipeline.fit import fit_scenario_model
-from scenarios.pipeline.plans import plan_from_samples
 from scenarios.tasks.registry import get_scenario
 
-DEFAULT_MODES = ("baseline", "writhe", "writhe-mean", "tempered")
-_SCALE = {"writhe": 1.0, "writhe-mean": 0.0}
+__all__ = ["DEFAULT_MODES", "REPS_MODES", "Task", "learn", "make_search", "reps_experiment",
+           "to_markdown"]
+
+#: Search distributions, in the order tables report them.
+REPS_MODES = ("baseline", "mean", "shrunk", "writhe", "writhe-mean", "tempered",
+              "writhe-space", "context-space", "pca-space")
+DEFAULT_MODES = REPS_MODES
+#: Those searched through the model learned with context.
+SPACE_MODES = ("writhe-space", "context-space", "pca-space")
+_WRITHE_SCALE = {"writhe": 1.0, "writhe-mean": 0.0}
 
 
 @dataclass(frozen=True)
 class Task:
-    """What the learner needs: the fitted model, the goal G (m) and the reward's MSA weight."""
+    """What the learners need: the models, the goal G (m) and the reward's MSA weight.
+
+    ``model`` is learned without context (the paper's setup); ``context_model`` with the
+    demos' contexts (the same model when the task has none).
+    """
 
     model: WritheProMP
     goal: np.ndarray
     msa_weight: float
+    context_model: WritheProMP | None = None
+
+    @property
+    def with_context(self) -> WritheProMP:
+        return self.model if self.context_model is None else self.context_model
+
+
+def mode_label(mode: str, beta: float) -> str:
+    """Row label: ``shrunk(0.5)``, ``tempered(0.5)`` or the mode's name."""
+    return f"{mode}({beta:.3g})" if mode in ("shrunk", "tempered") else mode
+
+
+def learner_specs(modes: Sequence[str], beta: float, explained: float
+                  ) -> list[tuple[str, str, float]]:
+    """(label, mode, beta) of every learner, in table order.
+
+    ``writhe-mean`` brings its equal-variance no-writhe control ``shrunk(1 - e)`` along
+    (e: the context-free model's ``writhe_explained_``; its first batch has the positional
+    variance of writhe-mean's, :func:`scenarios.experiments.effects.equal_variance_beta`).
+    """
+    specs = []
+    for m in modes:
+        b = beta if m in ("shrunk", "tempered") else 0.0 if m == "writhe-mean" else 1.0
+        specs.append((mode_label(m, b), m, b))
+        if m == "writhe-mean":
+            b_eq = equal_variance_beta(0.0, explained)
+            specs.append((mode_label("shrunk", b_eq), "shrunk", b_eq))
+    return list({lab: (lab, m, b) for lab, m, b in specs}.values())
+
+
+def make_search(task: Task, mode: str, beta: float, mapping: str = "sample"
+                ) -> SearchDistribution:
+    """The search distribution of ``mode`` (module docstring), at the demos.
+
+    Raises
+    ------
+    ScenarioInputError
+        On an unknown mode, or ``context-space`` for a task without context.
+    """
+    if mode in ("baseline", "shrunk", "mean"):
+        return WeightSearch(task.model, beta if mode == "shrunk" else 1.0, mode != "mean")
+    if mode in ("writhe", "writhe-mean", "tempered"):
+        return JointWritheSearch(task.model, _WRITHE_SCALE.get(mode, beta))
+    m = task.with_context
+    if mode == "writhe-space":
+        return LatentSearch(m, m.joint_, m.writhe_, m.contexts_, mapping)
+    if mode == "context-space":
+        if m.contexts_ is None:
+            raise ScenarioInputError("context-space needs a task with a context")
+        return LatentSearch(m, m.joint_, np.zeros((len(m.contexts_), 0)), m.contexts_, mapping)
+    if mode == "pca-space":
+        joint, v = pca_joint(m, m.writhe_dim_)
+        return LatentSearch(m, joint, v, m.contexts_, mapping)
+    raise ScenarioInputError(f"unknown REPS mode {mode!r}; choose from {', '.join(REPS_MODES)}")
 
 
 def default_goal(scenario, model: WritheProMP, rng: np.random.Generator) -> np.ndarray:
@@ -82,148 +157,140 @@ def calibrate_msa_weight(model: WritheProMP, goal: np.ndarray, rng: np.random.Ge
     return float(dist.mean() / np.mean(mean_squared_acceleration(res.accelerations)))
 
 
-class _Policy:
-    """A Gaussian search distribution over omega, or over [w; omega] with a writhe scale."""
+@dataclass
+class Learner:
+    """One REPS run of one mode: its search distribution, random stream and records."""
 
-    def __init__(self, model: WritheProMP, mode: str, beta: float):
-        self.model, self.mode = model, mode
-        self.scale = None if mode == "baseline" else _SCALE.get(mode, beta)
-        self.n_w = 0 if self.scale is None else model.writhe_.shape[1]
-        x = model.promp_.weights_
-        if self.scale is not None:
-            x = np.hstack([model.writhe_, x])
-        self.set(x.mean(axis=0), np.cov(x, rowvar=False, bias=True)
-                 + model.cov_regularization * np.eye(x.shape[1]))
+    label: str
+    run: int
+    search: SearchDistribution
+    rng: np.random.Generator
+    curve: list[float] = field(default_factory=list)
+    kls: list[float] = field(default_factory=list)
+    faults: int = 0
 
-    def set(self, mean: np.ndarray, cov: np.ndarray) -> None:
-        if self.scale is None:
-            self.gaussian = Gaussian(mean, cov, regularization=0.0)
-            return
-        blocks = {"w": slice(0, self.n_w), "omega": slice(self.n_w, None)}
-        self.joint = WritheJoint(Gaussian(mean, cov, blocks, 0.0), np.zeros(self.n_w),
-                                 np.ones(self.n_w))
 
-    def sample(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """Weights omega, shape (n, n_w)."""
-        if self.scale is None:
-            return self.gaussian.sample(n, rng)
-        p_w = self.joint.writhe_distribution()
-        w = p_w.mean + np.sqrt(self.scale) * (p_w.sample(n, rng) - p_w.mean)
-        return self.joint.sample_weights_given_writhe(w, None, rng=rng)
+@dataclass(frozen=True)
+class Execution:
+    """How rollouts are executed: executor settings, seed, jobs, backend."""
 
-    def update(self, omega: np.ndarray, positions: np.ndarray, rewards: np.ndarray,
-               epsilon: float) -> None:
-        x = omega
-        if self.scale is not None:
-            x = np.hstack([self.model.writhe_vectors(positions), omega])
-        upd = reps_update(x, rewards, epsilon, self.model.cov_regularization)
-        self.set(upd.mean, upd.cov)
+    settings: ExecutorSettings
+    seed: int
+    jobs: int = 1
+    backend: str = "joblib"
+
+
+def run_learners(task: Task, learners: Sequence[Learner], updates: int, samples: int,
+                 epsilon: float, execution: Execution | None = None,
+                 progress: bool = True) -> None:
+    """Advance every learner through ``updates`` REPS updates, in lock step.
+
+    Each batch of every learner is drawn, rolled out (planned, or all of them executed in one
+    call of the batch runner) and scored; then every learner updates. Fills each learner's
+    ``curve`` (updates + 1 mean rewards), ``kls`` and ``faults``.
+    """
+    bar = tqdm(total=(updates + 1) * len(learners), desc="REPS", unit="batch",
+               disable=not progress or execution is not None)
+    for u in range(updates + 1):
+        draws = [lr.search.draw(samples, lr.rng) for lr in learners]
+        planned = [lr.search.model.trajectory(d.weights) for lr, d in zip(learners, draws,
+                                                                          strict=True)]
+        pos = [p[0] for p in planned]
+        acc = [p[2] for p in planned]
+        if execution is not None:
+            times = task.model.promp_.times_
+            seeds = [rollout_seed(execution.seed, label_key(lr.label), lr.run, u, i)
+                     for lr in learners for i in range(samples)]
+            done = execute_trajectories(times, np.concatenate(pos), seeds, execution.settings,
+                                        execution.jobs, execution.backend, progress,
+                                        desc=f"REPS batch {u}/{updates}")
+            for k, lr in enumerate(learners):
+                sl = slice(k * samples, (k + 1) * samples)
+                pos[k], acc[k] = done.positions[sl], done.accelerations[sl]
+                lr.faults += sum(s != "ok" for s in done.status[sl])
+        for k, (lr, d) in enumerate(zip(learners, draws, strict=True)):
+            r = rewards_of(task, pos[k], acc[k])
+            lr.curve.append(float(r.mean()))
+            if u < updates:
+                lr.kls.append(lr.search.update(d, pos[k], r, epsilon))
+            bar.update(1)
+    bar.close()
 
 
 def learn(task: Task, mode: str, beta: float, updates: int, samples: int, epsilon: float,
-          rng: np.random.Generator, executor=None) -> np.ndarray:
-    """One REPS run; the mean reward of every batch, shape (updates + 1,)."""
-    policy = _Policy(task.model, mode, beta)
-    curve = np.empty(updates + 1)
-    for u in range(updates + 1):
-        omega = policy.sample(samples, rng)
-        pos, _, acc = task.model.trajectory(omega)
-        if executor is not None:
-            pos, acc = executor(task.model.promp_.times_, pos)
-        r = rewards_of(task, pos, acc)
-        curve[u] = r.mean()
-        if u < updates:
-            policy.update(omega, pos, r, epsilon)
-    return curve
+          rng: np.random.Generator, mapping: str = "sample") -> np.ndarray:
+    """One planned REPS run; the mean reward of every batch, shape (updates + 1,)."""
+    b = beta if mode in ("shrunk", "tempered") else 0.0 if mode == "writhe-mean" else 1.0
+    learner = Learner(mode_label(mode, b), 0, make_search(task, mode, b, mapping), rng)
+    run_learners(task, [learner], updates, samples, epsilon, progress=False)
+    return np.array(learner.curve)
 
 
-def executed_rollouts(times: np.ndarray, positions: np.ndarray):
-    """Execute each planned trajectory; executed TCP positions and accelerations on ``times``.
-
-    The executed tracking phase is mapped back to plan time through the run's time scaling. A
-    run stopped by a fault is scored on what it executed: after the stop the TCP holds where it
-    came to rest (zero acceleration), so falling short of the goal costs reward.
-    """
-    from executor.loop import execute
-    from executor.settings import ExecutorSettings
-
-    settings = ExecutorSettings(plots=False)
-    pos_out, acc_out = np.empty_like(positions), np.zeros_like(positions)
-    for i, p in enumerate(positions):
-        res = execute(plan_from_samples(times, p), settings)
-        log, track = res.log, res.log.phase_mask("track")
-        if not track.any():  # never started (first point out of reach): stays at the start
-            pos_out[i] = p[0]
-            continue
-        t = log["t"][track]
-        tt = (t - t[0]) / float(res.summary.get("time_scaling") or 1.0)
-        for d in range(positions.shape[-1]):
-            pos_out[i, :, d] = np.interp(times, tt, log["tcp_pos"][track, d])
-            acc_out[i, :, d] = np.interp(times, tt, log["tcp_acc"][track, d], right=0.0)
-    return pos_out, acc_out
+def build_task(name: str, seed: int, msa_weight: float | None = None) -> Task:
+    """The scenario's models (without and with context, same demos), goal and lambda."""
+    scenario = get_scenario(name)
+    model, _ = fit_scenario_model(scenario, np.random.default_rng([seed, 0]),
+                                  with_context=False)
+    context_model = None
+    if scenario.context_bounds() is not None:
+        context_model, _ = fit_scenario_model(scenario, np.random.default_rng([seed, 0]))
+    goal = default_goal(scenario, model, np.random.default_rng([seed, 1]))
+    weight = (calibrate_msa_weight(model, goal, np.random.default_rng([seed, 2]))
+              if msa_weight is None else float(msa_weight))
+    return Task(model, goal, weight, context_model)
 
 
-def reps_experiment(name: str = "feeding", modes: Sequence[str] = DEFAULT_MODES,
+def reps_experiment(name: str = "feeding", modes: Sequence[str] | None = None,
                     beta: float = 0.5, updates: int = 10, samples: int = 20,
                     repetitions: int = 10, epsilon: float = 0.5,
                     msa_weight: float | None = None, seed: int = 0, execute: bool = False,
-                    out: Path | None = None, progress: bool = True) -> dict:
-    """Learning curves of every mode; writes ``out`` if given."""
-    scenario = get_scenario(name)
-    rng = np.random.default_rng(seed)
-    model, _ = fit_scenario_model(scenario, rng, with_context=False)
-    goal = default_goal(scenario, model, rng)
-    weight = calibrate_msa_weight(model, goal, rng) if msa_weight is None else float(msa_weight)
-    task = Task(model, goal, weight)
-    curves = {}
-    bar = tqdm(total=len(modes) * repetitions, desc="REPS", disable=not progress)
-    for k, mode in enumerate(modes):
-        runs = []
-        for r in range(repetitions):
-            run_rng = np.random.default_rng([seed, k, r])
-            runs.append(learn(task, mode, beta, updates, samples, epsilon, run_rng,
-                              executed_rollouts if execute else None))
-            bar.update(1)
-        label = f"tempered({beta:g})" if mode == "tempered" else mode
-        curves[label] = np.array(runs)
-    bar.close()
-    rows = [{"mode": lab, "first_mean": float(c[:, 0].mean()), "last_mean": float(c[:, -1].mean()),
-             "last_std": float(c[:, -1].std()),
-             "improved_in_runs": int(np.sum(c[:, -1] > c[:, 0]))} for lab, c in curves.items()]
-    result = {"scenario": name, "goal_m": goal, "msa_weight": weight,
+                    out: Path | None = None, progress: bool = True, jobs: int = 1,
+                    backend: str = "joblib", mapping: str = "sample") -> dict:
+    """Learning curves of every mode; writes ``out`` if given.
+
+    ``modes=None``: every mode of :data:`REPS_MODES` the task supports (``context-space``
+    needs a context); ``writhe-mean`` brings its equal-variance control (:func:`learner_specs`).
+
+    Raises
+    ------
+    ScenarioInputError
+        On an unknown mode or mapping, or a mode the task does not support.
+    """
+    if mapping not in ("sample", "mean"):
+        raise ScenarioInputError(f"mapping must be 'sample' or 'mean', got {mapping!r}")
+    task = build_task(name, seed, msa_weight)
+    if modes is None:
+        modes = [m for m in REPS_MODES
+                 if m != "context-space" or task.with_context.contexts_ is not None]
+    specs = learner_specs(modes, beta, task.model.writhe_explained_)
+    learners = [Learner(lab, r, make_search(task, m, b, mapping),
+                        np.random.default_rng([seed, label_key(lab), r]))
+                for lab, m, b in specs for r in range(repetitions)]
+    settings = ExecutorSettings(seed=seed, plots=False)
+    execution = Execution(settings, seed, jobs, backend) if execute else None
+    run_learners(task, learners, updates, samples, epsilon, execution, progress)
+    labels = list(dict.fromkeys(lr.label for lr in learners))
+    curves = {lab: np.array([lr.curve for lr in learners if lr.label == lab]) for lab in labels}
+    kls = {lab: np.array([lr.kls for lr in learners if lr.label == lab]) for lab in labels}
+    faults = {lab: sum(lr.faults for lr in learners if lr.label == lab) for lab in labels}
+    dims = {lr.label: lr.search.dim for lr in learners if lr.run == 0}
+    result = {"scenario": name, "goal_m": task.goal, "msa_weight": task.msa_weight,
               "msa_weight_calibrated": msa_weight is None, "updates": updates,
               "samples_per_update": samples, "repetitions": repetitions, "epsilon": epsilon,
-              "executed": execute, "seed": seed, "rows": rows,
-              "curves": {lab: {"mean": c.mean(axis=0), "std": c.std(axis=0)}
-                         for lab, c in curves.items()}}
+              "beta": beta, "mapping": mapping, "executed": execute, "seed": seed,
+              "writhe_dim": {"without_context": int(task.model.writhe_dim_),
+                             "with_context": int(task.with_context.writhe_dim_)},
+              "search_dims": dims,
+              "rollouts_per_mode": repetitions * (updates + 1) * samples,
+              "faulted_rollouts": faults,
+              "curves": {lab: {"mean": c.mean(axis=0), "std": c.std(axis=0), "runs": c}
+                         for lab, c in curves.items()},
+              "kl_max": {lab: float(k.max()) if k.size else 0.0 for lab, k in kls.items()}}
+    if execute:
+        result["execution"] = execution_provenance(settings)
+    result["rows"] = summary_rows(result)
     if out is not None:
         write_json(out / "reps.json", result)
         (out / "reps.md").write_text(to_markdown(result))
-        plot_curves(curves, out / "reps_curves.png", f"{name}: REPS on a new goal")
+        plot_curves(result, out / "reps_curves.png")
     return result
-
-
-def to_markdown(result: dict) -> str:
-    header = ["mode", "mean reward, first batch", "mean reward, last batch", "improved runs"]
-    body = [[r["mode"], r["first_mean"], f"{r['last_mean']:.4g} ± {r['last_std']:.2g}",
-             f"{r['improved_in_runs']}/{result['repetitions']}"] for r in result["rows"]]
-    return (f"### REPS, {result['scenario']} ({result['updates']} updates x "
-            f"{result['samples_per_update']} samples, {result['repetitions']} repetitions, "
-            f"{'executed' if result['executed'] else 'planned'})\n\n"
-            f"{markdown_table(header, body)}\n\nMSA weight lambda = {result['msa_weight']:.4g}"
-            f"{' (calibrated)' if result['msa_weight_calibrated'] else ''}.\n")
-
-
-def plot_curves(curves: dict[str, np.ndarray], path: Path, title: str) -> Path:
-    """Mean reward per update with a band of two standard deviations (Fig. 16)."""
-    fig = Figure(figsize=(6.5, 4))
-    ax = fig.add_subplot()
-    for label, c in curves.items():
-        x = np.arange(c.shape[1])
-        m, s = c.mean(axis=0), c.std(axis=0)
-        ax.plot(x, m, lw=2, ls="--" if label == "baseline" else "-", label=label)
-        ax.fill_between(x, m - 2 * s, m + 2 * s, alpha=0.15)
-    ax.set(xlabel="policy update", ylabel="mean reward (Eq. 23)", title=title)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    return save_png(fig, path)

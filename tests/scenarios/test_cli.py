@@ -27,7 +27,8 @@ from scenarios.cli.app import COMMANDS, build_parser, main
 from scenarios.cli.executor_run import add_run_parser
 
 ROOT = Path(__file__).resolve().parents[2]
-COMMAND_NAMES = ("msa-table", "reps", "quickstart", "tune", "batch", "render", "figures")
+COMMAND_NAMES = ("msa-table", "reps", "targeting", "quickstart", "tune", "batch", "render",
+                 "figures")
 
 
 @pytest.fixture(scope="module")
@@ -79,6 +80,10 @@ def test_every_command_is_registered_once_and_states_the_exit_statuses(capsys):
     (["msa-table", "--seed", "-1"], "--seed"),
     (["reps", "--epsilon", "0"], "--epsilon"),
     (["reps", "--samples", "many"], "--samples"),
+    (["reps", "--modes", "writhe-sideways"], "--modes"),
+    (["msa-table", "--rest", "sometimes"], "--rest"),
+    (["targeting", "--scenario", "cooking"], "--scenario"),
+    (["targeting", "--levels", "nan"], "--levels"),
     (["quickstart", "--seed", "1.5"], "--seed"),
     (["tune", "--trials", "0"], "--trials"),
     (["tune", "--noise", "nan"], "--noise"),
@@ -102,6 +107,9 @@ def test_input_the_library_refuses_is_one_line_and_exit_status_2(tmp_path, capsy
                  ["render", str(tmp_path), "--fps", "500"],
                  ["batch", str(tmp_path / "nope.csv"), "--out", str(tmp_path / "out")],
                  ["msa-table", "--samples", "5", "--execute", "6", "--out", str(tmp_path)],
+                 ["targeting", "--levels", "1", "2", "--out", str(tmp_path)],
+                 ["reps", "--scenario", "shaking", "--modes", "context-space", "--out",
+                  str(tmp_path)],
                  ["tune", "--plan", str(tmp_path / "none.csv"), "--out", str(tmp_path)]):
         assert main(argv) == 2, argv
         _one_error_line(capsys.readouterr().err)
@@ -122,8 +130,19 @@ def test_msa_table_command_prints_the_table_as_json(tmp_path, capsys):
     assert main(["msa-table", "--scenario", "shaking", "--samples", "20", "--betas",
                  "--out", str(tmp_path), "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
-    assert [r["mode"] for r in result["rows"]] == ["baseline", "writhe", "writhe-mean"]
+    labels = [r["mode"] for r in result["rows"]]
+    assert labels[:2] == ["baseline", "mean"] and labels[-2:] == ["writhe", "writhe-mean"]
+    assert labels[2].startswith("shrunk(")  # writhe-mean's equal-variance control
+    assert [e["mode"] for e in result["effects"]] == ["writhe", "writhe-mean"]
     assert (tmp_path / "shaking" / "msa_table.md").is_file()
+
+
+def test_targeting_command_writes_its_outputs(tmp_path, capsys):
+    assert main(["targeting", "--scenario", "handwriting", "--samples", "8", "--levels", "-1",
+                 "0", "1", "--perturb-contexts", "2", "--out", str(tmp_path)]) == 0
+    assert "Perturb" in capsys.readouterr().out
+    for name in ("targeting.json", "targeting.md", "targeting.png"):
+        assert (tmp_path / name).is_file(), name
 
 
 def test_reps_command_writes_its_outputs(tmp_path, capsys):

@@ -1,0 +1,106 @@
+"""The REPS experiment's table and learning-curve figure (Fig. 16), from its result dict."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+from matplotlib.patches import Patch
+
+from scenarios.experiments.outputs import markdown_table
+from scenarios.figures.canvas import save_png
+
+#: Search spaces drawn in the right panel (the rest are weight-space learners).
+_SPACES = ("writhe-space", "context-space", "pca-space")
+
+
+def summary_rows(result: dict) -> list[dict]:
+    """One row per mode: first and last batch's mean reward over runs, the last against the
+    baseline's, improved runs, the largest KL of an update, faulted rollouts."""
+    curves = {lab: np.asarray(c["runs"], float) for lab, c in result["curves"].items()}
+    base = curves.get("baseline")
+    rows = []
+    for lab, c in curves.items():
+        last = c[:, -1]
+        row = {"mode": lab, "search_dim": result["search_dims"][lab],
+               "first_mean": float(c[:, 0].mean()), "last_mean": float(last.mean()),
+               "last_std": float(last.std()),
+               "improved_in_runs": int(np.sum(c[:, -1] > c[:, 0])),
+               "kl_max": result["kl_max"][lab],
+               "faulted_rollouts": int(result["faulted_rollouts"][lab])}
+        if base is not None and len(last) > 1 and len(base) > 1:
+            # Welch: independent runs (each mode draws from its own streams).
+            row["last_minus_baseline"] = float(last.mean() - base[:, -1].mean())
+            row["last_minus_baseline_se"] = float(np.sqrt(
+                np.var(last, ddof=1) / len(last) + np.var(base[:, -1], ddof=1) / len(base)))
+        rows.append(row)
+    return rows
+
+
+def to_markdown(result: dict) -> str:
+    """The table of :func:`summary_rows` with what was run."""
+    executed = result["executed"]
+    header = ["mode", "searched dims", "mean reward, first batch",
+              "mean reward, last batch (± SD over runs)", "last − baseline's last (± SE)",
+              "improved runs", "largest KL (nats)"]
+    header += ["faulted rollouts"] if executed else []
+    body = []
+    for r in result["rows"]:
+        diff = (f"{r['last_minus_baseline']:+.3g} ± {r['last_minus_baseline_se']:.2g}"
+                if "last_minus_baseline" in r and r["mode"] != "baseline" else "")
+        line = [r["mode"], r["search_dim"], r["first_mean"],
+                f"{r['last_mean']:.4g} ± {r['last_std']:.2g}", diff,
+                f"{r['improved_in_runs']}/{result['repetitions']}", f"{r['kl_max']:.3g}"]
+        line += [f"{r['faulted_rollouts']}/{result['rollouts_per_mode']}"] if executed else []
+        body.append(line)
+    what = "executed" if executed else "planned"
+    text = (f"#### REPS, {result['scenario']} ({result['updates']} updates × "
+            f"{result['samples_per_update']} samples, {result['repetitions']} repetitions, "
+            f"{what}; ε = {result['epsilon']:g}, β = {result['beta']:g}, writhe-space "
+            f"mapping: {result['mapping']})\n\n{markdown_table(header, body)}\n\n"
+            f"Goal G = {np.round(np.asarray(result['goal_m'], float), 3).tolist()} m; MSA "
+            f"weight λ = {result['msa_weight']:.4g}"
+            f"{' (calibrated)' if result['msa_weight_calibrated'] else ''}.\n")
+    if executed:
+        text += f"\nExecuted on the {result['execution']['label']}.\n"
+    return text
+
+
+def plot_curves(result: dict, path: Path) -> Path:
+    """Mean reward per update over runs, with a band of two standard deviations (Fig. 16).
+
+    Left: the weight-space learners (the paper's setup); right: the search spaces, with the
+    baseline repeated for reference.
+    """
+    curves = {lab: np.asarray(c["runs"], float) for lab, c in result["curves"].items()}
+    left = [lab for lab in curves if lab not in _SPACES]
+    right = (["baseline"] if "baseline" in curves else []) + [lab for lab in curves
+                                                              if lab in _SPACES]
+    panels = [(left, "weight space (model without context)")]
+    if any(lab in _SPACES for lab in curves):
+        panels.append((right, "writhe space and its no-writhe controls"))
+    fig = Figure(figsize=(6.2 * len(panels), 4.4))
+    axes = fig.subplots(1, len(panels), squeeze=False, sharey=True)[0]
+    cmap = {lab: f"C{k % 10}" for k, lab in enumerate(curves)}
+    n_runs = result["repetitions"]
+    for ax, (labels, title) in zip(axes, panels, strict=True):
+        for lab in labels:
+            c = curves[lab]
+            x = np.arange(c.shape[1])
+            m, s = c.mean(axis=0), c.std(axis=0)
+            ax.plot(x, m, lw=2, color=cmap[lab], ls="--" if lab == "baseline" else "-",
+                    label=lab)
+            ax.fill_between(x, m - 2 * s, m + 2 * s, color=cmap[lab], alpha=0.12, lw=0)
+        handles, names = ax.get_legend_handles_labels()
+        handles.append(Patch(color="0.6", alpha=0.3))
+        names.append(f"band: mean ± 2 SD over {n_runs} runs")
+        ax.legend(handles, names, fontsize=7, loc="lower right")
+        ax.set(xlabel=f"policy update ({result['samples_per_update']} rollouts each)",
+               title=title)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("mean reward of a batch, Eq. (23) (m)")
+    what = "executed on the simulated Panda" if result["executed"] else "planned"
+    fig.suptitle(f"{result['scenario']}: REPS on a new goal ({what})", fontsize=10)
+    fig.tight_layout()
+    return save_png(fig, path)
