@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= runs
 
-.PHONY: install run test bench lint figures clean
+.PHONY: install run test bench lint figures experiments clean
 
 install: $(STAMP)
 
@@ -24,11 +24,27 @@ test: $(STAMP)
 bench: $(STAMP)
 	@for f in bench/*_bench.py; do echo "== $$f"; MPLBACKEND=Agg $(BIN)/python $$f || exit 1; done
 
-# The README's experiment tables and docs/ figures.
+# The README's planned experiments and their docs/ figures (about two minutes on 2 cores).
 figures: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m scenarios msa-table --scenario all --samples 1000 --execute 10 --jobs 2 --out $(OUT)/msa_table
+	MPLBACKEND=Agg $(BIN)/python -m scenarios targeting --seeds 0 1 2 3 4 --out $(OUT)/targeting
 	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --scenario feeding --out $(OUT)/reps/feeding
+	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --scenario feeding --mapping mean --modes baseline writhe-space context-space pca-space --out $(OUT)/reps/feeding_mean
+	cp $(OUT)/targeting/targeting.png docs/targeting.png
 	cp $(OUT)/reps/feeding/reps_curves.png docs/reps_curves_feeding.png
+	cp $(OUT)/reps/feeding_mean/reps_curves.png docs/reps_curves_feeding_mean.png
+
+# The README's executed columns and curves: every plan on the simulated Panda. Rerun after a
+# change of the plant or the executor; each table names the plant and code it came from
+# (about 1.5 h with JOBS=2).
+JOBS ?= 2
+# Executed REPS: 8 search distributions x 4 repetitions x 11 batches x 20 rollouts (7040
+# executions); writhe (the baseline in law) and mean (no exploration) only planned.
+REPS_EXECUTED_REPETITIONS ?= 4
+REPS_EXECUTED_MODES ?= baseline shrunk writhe-mean tempered writhe-space context-space pca-space
+experiments: $(STAMP)
+	MPLBACKEND=Agg $(BIN)/python -m scenarios msa-table --scenario all --samples 1000 --execute 10 --jobs $(JOBS) --out $(OUT)/msa_table
+	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --scenario feeding --execute --modes $(REPS_EXECUTED_MODES) --repetitions $(REPS_EXECUTED_REPETITIONS) --jobs $(JOBS) --out $(OUT)/reps/feeding_executed
+	cp $(OUT)/reps/feeding_executed/reps_curves.png docs/reps_curves_feeding_executed.png
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -132,9 +132,10 @@ def summarize(planned: dict[str, dict], executed: dict[str, list[dict]] | None,
     for label, p in planned.items():
         msa = p["msa"]
         row = {"mode": label, "beta": p["beta"], "n": int(msa.size),
-               "planned_msa_mean": float(msa.mean()), "planned_msa_std": float(msa.std()),
+               "planned_msa_mean": float(msa.mean()),
+               "planned_msa_std": _rounding_to_zero(msa.std(), float(msa.mean())),
                "baseline_over_mode": base / float(msa.mean()),
-               "diversity_m": float(diversity(p["positions"]))}
+               "diversity_m": _rounding_to_zero(diversity(p["positions"]))}
         if by_rest is not None:
             off, on = (float(np.mean(by_rest[r][label]["msa"])) for r in ("none", "auto"))
             row |= {"planned_msa_mean_rest_none": off, "planned_msa_mean_rest_auto": on,
@@ -156,6 +157,11 @@ def summarize(planned: dict[str, dict], executed: dict[str, list[dict]] | None,
                     "faults": sorted({s["status"] for s in runs} - {"ok"})}
         rows.append(row)
     return rows
+
+
+def _rounding_to_zero(value: float, scale: float = 1.0) -> float:
+    """0 for a spread that is only rounding (``mean`` without context draws one trajectory)."""
+    return 0.0 if abs(value) <= 1e-12 * max(abs(scale), 1.0) else float(value)
 
 
 def _ratio(row: dict, key: str) -> str:
@@ -271,6 +277,7 @@ def msa_table(name: str, samples: int = 1000, execute_k: int = 0, seed: int = 0,
             by_rest[other] = planned_table(fit_table_model(scenario, seed, other)[0], contexts,
                                            samples, specs, seed)
     settings = ExecutorSettings(seed=seed, plots=False)
+    provenance = execution_provenance(settings)  # the code that runs, before it runs
     executed = None
     if execute_k > 0:
         executed = executed_table(planned, execute_k, seed, jobs, backend, settings, progress)
@@ -288,7 +295,7 @@ def msa_table(name: str, samples: int = 1000, execute_k: int = 0, seed: int = 0,
               "modes": [dataclasses.asdict(s) for s in specs],
               "paper": PAPER, "rows": rows, "effects": effects}
     if executed is not None:
-        result["execution"] = execution_provenance(settings)
+        result["execution"] = provenance
     if out is not None:
         write_json(out / "msa_table.json", result)
         (out / "msa_table.md").write_text(to_markdown(result))

@@ -268,6 +268,7 @@ def reps_experiment(name: str = "feeding", modes: Sequence[str] | None = None,
                 for lab, m, b in specs for r in range(repetitions)]
     settings = ExecutorSettings(seed=seed, plots=False)
     execution = Execution(settings, seed, jobs, backend) if execute else None
+    provenance = execution_provenance(settings)  # the code that runs, before it runs
     run_learners(task, learners, updates, samples, epsilon, execution, progress)
     labels = list(dict.fromkeys(lr.label for lr in learners))
     curves = {lab: np.array([lr.curve for lr in learners if lr.label == lab]) for lab in labels}
@@ -287,7 +288,7 @@ def reps_experiment(name: str = "feeding", modes: Sequence[str] | None = None,
                          for lab, c in curves.items()},
               "kl_max": {lab: float(k.max()) if k.size else 0.0 for lab, k in kls.items()}}
     if execute:
-        result["execution"] = execution_provenance(settings)
+        result["execution"] = provenance
     result["rows"] = summary_rows(result)
     if out is not None:
         write_json(out / "reps.json", result)

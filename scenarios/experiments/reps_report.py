@@ -77,9 +77,13 @@ def plot_curves(result: dict, path: Path) -> Path:
     left = [lab for lab in curves if lab not in _SPACES]
     right = (["baseline"] if "baseline" in curves else []) + [lab for lab in curves
                                                               if lab in _SPACES]
-    panels = [(left, "weight space (model without context)")]
-    if any(lab in _SPACES for lab in curves):
-        panels.append((right, "writhe space and its no-writhe controls"))
+    has_spaces = any(lab in _SPACES for lab in curves)
+    panels = []
+    if not has_spaces or set(left) - {"baseline"}:
+        panels.append((left, "weight space (model without context)"))
+    if has_spaces:
+        panels.append((right, "writhe space and its no-writhe controls "
+                              f"(weights: {result['mapping']} of p(ω | z, s))"))
     fig = Figure(figsize=(6.2 * len(panels), 4.4))
     axes = fig.subplots(1, len(panels), squeeze=False, sharey=True)[0]
     cmap = {lab: f"C{k % 10}" for k, lab in enumerate(curves)}

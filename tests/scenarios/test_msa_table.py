@@ -38,7 +38,10 @@ def test_msa_table_holds_every_mode_and_control(name, tmp_path):
     assert "equal-variance control" in text and "rest off / on" in text
     for row in res["rows"]:
         assert np.isfinite(row["planned_msa_mean"]) and row["planned_msa_mean"] > 0
-        assert row["diversity_m"] > 0 and row["rest_none_over_auto"] > 0
+        assert row["rest_none_over_auto"] > 0
+        # Without a context, mean draws one trajectory: no spread at all, not rounding noise.
+        no_spread = row["mode"] == "mean" and not res["has_context"]
+        assert (row["diversity_m"] == 0.0) if no_spread else (row["diversity_m"] > 0)
     rows = {r["mode"]: r for r in res["rows"]}
     # writhe-mean removes the writhe's spread: never more diverse than the baseline; mean
     # removes all of it.
