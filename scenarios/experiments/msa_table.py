@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import zlib
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -47,6 +46,7 @@ from scenarios.errors import ScenarioInputError
 from scenarios.experiments.effects import ModeSpec, effect_rows, mode_specs
 from scenarios.experiments.outputs import markdown_table, write_json
 from scenarios.experiments.provenance import execution_provenance
+from scenarios.experiments.rollouts import label_key
 from scenarios.figures.canvas import save_png
 from scenarios.pipeline.plans import plan_from_samples
 from scenarios.tasks.registry import get_scenario
@@ -55,11 +55,6 @@ PAPER = {"baseline": (20.22, 8.03), "writhe": (9.78, 3.81), "ratio": 20.22 / 9.7
 DEFAULT_BETAS = (0.25, 0.5)
 REST_CHOICES = ("auto", "none", "both", "start", "end")
 logger = logging.getLogger(__name__)
-
-
-def label_key(label: str) -> int:
-    """A stable integer of a row label: its random draws do not move when rows are added."""
-    return zlib.crc32(label.encode())
 
 
 def sample_contexts(scenario, n: int, rng: np.random.Generator) -> np.ndarray | None:

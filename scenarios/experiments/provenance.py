@@ -8,6 +8,7 @@ columns, so a table is never read against a plant it did not come from.
 
 from __future__ import annotations
 
+import functools
 import subprocess
 from pathlib import Path
 from typing import Any
@@ -17,8 +18,13 @@ from executor.settings import ExecutorSettings
 _ROOT = Path(__file__).resolve().parents[2]
 
 
+@functools.cache
 def code_version() -> str:
-    """The git commit of the code (``+dirty`` with local changes), or ``"unknown"``."""
+    """The git commit of the code (``+dirty`` with local changes), or ``"unknown"``.
+
+    Taken once per process, at the first call (before anything runs): the code a long run
+    imported, whatever is edited while it runs.
+    """
     try:
         commit = subprocess.run(["git", "rev-parse", "--short=10", "HEAD"], cwd=_ROOT,
                                 capture_output=True, text=True, timeout=10, check=True)

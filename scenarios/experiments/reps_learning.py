@@ -41,11 +41,10 @@ from executor.settings import ExecutorSettings
 from model import WritheProMP, mean_squared_acceleration
 from scenarios.errors import ScenarioInputError
 from scenarios.experiments.effects import equal_variance_beta
-from scenarios.experiments.msa_table import label_key
 from scenarios.experiments.outputs import write_json
 from scenarios.experiments.provenance import execution_provenance
 from scenarios.experiments.reps_report import plot_curves, summary_rows, to_markdown
-from scenarios.experiments.rollouts import execute_trajectories, rollout_seed
+from scenarios.experiments.rollouts import execute_trajectories, label_key, rollout_seed
 from scenarios.experiments.search_spaces import (
     JointWritheSearch,
     LatentSearch,

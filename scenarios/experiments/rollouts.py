@@ -10,6 +10,7 @@ the executor seed its caller gives it, so the results do not depend on how the b
 from __future__ import annotations
 
 import dataclasses
+import zlib
 from collections.abc import Sequence
 
 import numpy as np
@@ -37,6 +38,11 @@ class ExecutedBatch:
     accelerations: np.ndarray
     status: list[str]
     summaries: list[dict]
+
+
+def label_key(label: str) -> int:
+    """A stable integer of a row label: its random draws do not move when rows are added."""
+    return zlib.crc32(label.encode())
 
 
 def rollout_seed(*key: int) -> int:
