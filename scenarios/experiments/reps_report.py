@@ -47,10 +47,10 @@ def to_markdown(result: dict) -> str:
     header += ["faulted rollouts"] if executed else []
     body = []
     for r in result["rows"]:
-        diff = (f"{r['last_minus_baseline']:+.3g} ± {r['last_minus_baseline_se']:.2g}"
+        diff = (f"{r['last_minus_baseline']:+.4f} ± {r['last_minus_baseline_se']:.4f}"
                 if "last_minus_baseline" in r and r["mode"] != "baseline" else "")
-        line = [r["mode"], r["search_dim"], r["first_mean"],
-                f"{r['last_mean']:.4g} ± {r['last_std']:.2g}", diff,
+        line = [r["mode"], r["search_dim"], f"{r['first_mean']:.4f}",
+                f"{r['last_mean']:.4f} ± {r['last_std']:.4f}", diff,
                 f"{r['improved_in_runs']}/{result['repetitions']}", f"{r['kl_max']:.3g}"]
         line += [f"{r['faulted_rollouts']}/{result['rollouts_per_mode']}"] if executed else []
         body.append(line)
