@@ -1,7 +1,8 @@
 """Where the plans of :func:`scenarios.batch.run_batch` execute: joblib's process pool or Ray.
 
 Both runners yield ``(batch_index, summary)`` pairs as the executions finish, in any order;
-the workers run :func:`scenarios.batch.worker.run_item`. Ray is imported only when asked for
+the workers run ``fn``, :func:`scenarios.batch.worker.run_item` or
+:func:`~scenarios.batch.worker.run_item_with_track`. Ray is imported only when asked for
 (:func:`_import_ray`), and :func:`ray_cluster` joins a running cluster for the CLI.
 """
 
@@ -11,18 +12,21 @@ import contextlib
 import logging
 import threading
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from typing import Any
 
 from scenarios.batch.worker import Item, crashed_summary, run_item
 from scenarios.errors import ScenarioInputError
 
+Worker = Callable[[Item], tuple[int, dict]]
+
+
 StopFlag = threading.Event
 
 
-def run_joblib(items: list[Item], jobs: int, stop: StopFlag | None = None
-               ) -> Iterator[tuple[int, dict]]:
+def run_joblib(items: list[Item], jobs: int, stop: StopFlag | None = None,
+               fn: Worker = run_item) -> Iterator[tuple[int, dict]]:
     """Run ``items`` in ``jobs`` loky worker processes; a dead worker costs only its item.
 
     When a worker process dies (SIGKILL, out of memory, a segfault in a native library), loky
@@ -45,7 +49,7 @@ def run_joblib(items: list[Item], jobs: int, stop: StopFlag | None = None
             while pending or (queue and not suspects and not _stopped(stop)):
                 while queue and len(pending) < jobs and not suspects and not _stopped(stop):
                     item = queue.popleft()
-                    pending[pool.submit(run_item, item)] = item
+                    pending[pool.submit(fn, item)] = item
                 done, _ = _wait(pending, stop)
                 for future in done:
                     item = pending.pop(future)
@@ -58,7 +62,7 @@ def run_joblib(items: list[Item], jobs: int, stop: StopFlag | None = None
                 _POOL.clear()
                 pool.shutdown(wait=True, kill_workers=True)
         for item in sorted(suspects, key=lambda it: it[0]):
-            yield _run_isolated(item)
+            yield _run_isolated(item, fn)
 
 
 #: The process pool of the last batch, reused by the next one of the same size: its workers
@@ -77,14 +81,14 @@ def _shared_pool(jobs: int) -> Any:
     return _POOL["pool"]
 
 
-def _run_isolated(item: Item) -> tuple[int, dict]:
+def _run_isolated(item: Item, fn: Worker = run_item) -> tuple[int, dict]:
     """Execute one item in a worker process of its own; its death is a ``"crashed"`` summary."""
     from joblib.externals.loky import ProcessPoolExecutor
     from joblib.externals.loky.process_executor import BrokenProcessPool
 
     pool = ProcessPoolExecutor(max_workers=1)
     try:
-        return pool.submit(run_item, item).result()
+        return pool.submit(fn, item).result()
     except BrokenProcessPool as exc:
         logging.getLogger(__name__).warning("batch item %d: its worker process died (%s)",
                                             item[0], exc)
@@ -114,15 +118,15 @@ class WorkerDied(RuntimeError):
     """The process executing a batch item died before returning its summary."""
 
 
-def run_ray(items: list[Item], jobs: int, stop: StopFlag | None = None
-            ) -> Iterator[tuple[int, dict]]:
+def run_ray(items: list[Item], jobs: int, stop: StopFlag | None = None,
+            fn: Worker = run_item) -> Iterator[tuple[int, dict]]:
     """Run ``items`` as Ray tasks, ``jobs`` in flight; a dead worker costs only its task."""
     ray = _import_ray()
     started = not ray.is_initialized()
     if started:
         ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
     try:
-        remote = ray.remote(num_cpus=1)(run_item)
+        remote = ray.remote(num_cpus=1)(fn)
         pending: dict[Any, Item] = {}
         queue = list(items)
         while pending or (queue and not _stopped(stop)):

@@ -44,7 +44,7 @@ from executor.settings import ExecutorSettings
 from executor.status import INTERRUPTED
 from scenarios.batch.backends import run_joblib, run_ray
 from scenarios.batch.tables import write_batch_table
-from scenarios.batch.worker import Item, not_run_summary, run_item
+from scenarios.batch.worker import Item, not_run_summary, run_item, run_item_with_track
 from scenarios.errors import ScenarioInputError
 
 BACKENDS = ("joblib", "ray", "serial")
@@ -54,7 +54,8 @@ def run_batch(plans: Sequence[Plan | str | Path],
               settings: ExecutorSettings | Sequence[ExecutorSettings] | None = None,
               jobs: int = 1, backend: str = "joblib", out_dir: str | Path | None = None,
               progress: bool = True, *, spawn_seeds: bool = True,
-              overwrite: bool = False) -> list[dict]:
+              overwrite: bool = False, keep_track: bool = False,
+              desc: str = "batch") -> list[dict]:
     """Execute plans in parallel and return their summaries in input order.
 
     Parameters
@@ -83,6 +84,12 @@ def run_batch(plans: Sequence[Plan | str | Path],
         False keeps every plan on its settings' own seed (common random numbers).
     overwrite : bool
         Replace ``out_dir`` wholesale even if it holds files no run wrote.
+    keep_track : bool
+        Add each summary's ``"track"``: the executed TCP position and acceleration at the
+        plan's own times (:func:`scenarios.batch.worker.executed_on_plan_times`; arrays, not
+        JSON), for experiments that score what the arm did.
+    desc : str
+        Label of the progress bar.
 
     Returns
     -------
@@ -119,9 +126,10 @@ def run_batch(plans: Sequence[Plan | str | Path],
     if not plans:
         return []
     if out_dir is None:
-        return _execute(plans, settings_list, None, jobs, backend, progress)
+        return _execute(plans, settings_list, None, jobs, backend, progress, keep_track, desc)
     with open_run_folder(out_dir, overwrite=overwrite, writer="scenarios.batch") as folder:
-        summaries = _execute(plans, settings_list, folder.path, jobs, backend, progress)
+        summaries = _execute(plans, settings_list, folder.path, jobs, backend, progress,
+                             keep_track, desc)
         target = str(folder.target)
         for s in summaries:
             if s.get("run_dir") is not None:  # where the run folder is once the batch commits
@@ -131,19 +139,21 @@ def run_batch(plans: Sequence[Plan | str | Path],
 
 
 def _execute(plans: list[Plan], settings_list: list[ExecutorSettings], root: Path | None,
-             jobs: int, backend: str, progress: bool) -> list[dict]:
+             jobs: int, backend: str, progress: bool, keep_track: bool = False,
+             desc: str = "batch") -> list[dict]:
     """Every plan's summary, in input order (see :func:`run_batch`)."""
     items = [(i, plan, s, None if root is None else str(root / f"run_{i:04d}"))
              for i, (plan, s) in enumerate(zip(plans, settings_list, strict=True))]
     stop = threading.Event()
+    fn = run_item_with_track if keep_track else run_item
     if backend == "joblib" and jobs != 1:
-        results = run_joblib(items, jobs, stop)
+        results = run_joblib(items, jobs, stop, fn)
     elif backend == "ray":
-        results = run_ray(items, jobs, stop)
+        results = run_ray(items, jobs, stop, fn)
     else:
-        results = _run_serial(items, stop)
+        results = _run_serial(items, stop, fn)
     summaries: list[dict | None] = [None] * len(items)
-    with tqdm(total=len(items), desc="batch", unit="run", disable=not progress) as bar:
+    with tqdm(total=len(items), desc=desc, unit="run", disable=not progress) as bar:
         try:
             for index, summary in results:
                 summaries[index] = summary
@@ -159,11 +169,12 @@ def _execute(plans: list[Plan], settings_list: list[ExecutorSettings], root: Pat
     return summaries
 
 
-def _run_serial(items: list[Item], stop: threading.Event) -> Iterator[tuple[int, dict]]:
+def _run_serial(items: list[Item], stop: threading.Event, fn=run_item
+                ) -> Iterator[tuple[int, dict]]:
     for item in items:
         if stop.is_set():
             return
-        yield run_item(item)
+        yield fn(item)
 
 
 def spawned_seed(seed: int, index: int) -> int:

@@ -13,7 +13,17 @@ import sys
 import traceback
 from collections.abc import Sequence
 
-from scenarios.cli import batch, demos, figures, msa_table, quickstart, render, reps, tune
+from scenarios.cli import (
+    batch,
+    demos,
+    figures,
+    msa_table,
+    quickstart,
+    render,
+    reps,
+    targeting,
+    tune,
+)
 from scenarios.cli.contract import (
     BAD_INPUT_ERRORS,
     EPILOG,
@@ -25,7 +35,7 @@ from scenarios.cli.contract import (
 )
 
 #: The command modules, in the order ``--help`` lists them.
-COMMANDS = (msa_table, reps, quickstart, tune, batch, render, figures, demos)
+COMMANDS = (msa_table, reps, targeting, quickstart, tune, batch, render, figures, demos)
 
 
 def build_parser() -> Parser:
