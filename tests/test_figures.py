@@ -20,6 +20,7 @@ from matplotlib.figure import Figure
 
 from executor.execution import execute
 from executor.plan import Plan
+from executor.plant_study import plot_sensitivity
 from executor.settings import ExecutorSettings
 from model import WritheProMP
 from scenarios.experiments.msa_table import msa_table
@@ -91,6 +92,9 @@ def _drive_every_writer(out: Path) -> None:
                     repetitions=2, out=out / "reps", progress=False)
     quickstart(out / "quickstart")
     report(_small_study(), out / "tune")
+    plot_sensitivity([{"mismatch": m, "tracking_rms_mm": 0.3 + m + 0.01 * k,
+                       "msa_ratio": 1.4 + 0.1 * m} for m in (0.0, 0.1) for k in range(3)],
+                     out / "mismatch_sensitivity.png")
 
 
 def _small_study() -> optuna.Study:
