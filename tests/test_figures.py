@@ -88,9 +88,6 @@ def _drive_every_writer(out: Path) -> None:
     plan = Plan(t, np.array([0.45, 0.05, 0.45]) + np.outer(s * s * (3 - 2 * s), [2.0, 0, 0]))
     execute(plan, ExecutorSettings(settle_s=0.05), out / "run")
     write_comparison_plots(out / "compare", read_runs([out / "run", out / "run"]))
-    plot_sensitivity([{"mismatch": m, "tracking_rms_mm": 0.1 + m + 0.01 * k,
-                       "msa_ratio": 1.0 + m * k} for m in (0.0, 0.1, 0.2) for k in range(3)],
-                     out / "sensitivity.png")
     # Experiment figures on small sizes.
     msa_table("shaking", samples=20, betas=(), out=out / "msa")
     reps_experiment("feeding", modes=("baseline", "writhe-mean"), updates=2, samples=4,
