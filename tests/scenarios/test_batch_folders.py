@@ -121,7 +121,9 @@ def test_a_killed_batch_leaves_the_earlier_one_intact(tmp_path):
 
 
 def test_sigint_brakes_the_running_items_and_writes_the_table(tmp_path):
-    plans = _plans(tmp_path / "plans", ["a", "b", "c", "d"], duration=3.0)
+    # Plans long enough (10 s, about 1 s of computing on an idle core) that both running items
+    # are still running half a second after the second one started.
+    plans = _plans(tmp_path / "plans", ["a", "b", "c", "d"], duration=10.0)
     out = tmp_path / "batch"
     proc = _batch(plans, out, "--jobs", "2", wait=False)
     deadline = time.monotonic() + 120
