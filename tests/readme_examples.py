@@ -44,7 +44,10 @@ SHRINK = {
 }
 #: ``python -m scenarios`` commands that execute plans on the simulated arm or repeat a learning
 #: experiment many times (each takes ten seconds or more).
-SLOW_COMMANDS = ("batch", "tune", "render", "reps", "msa-table")
+SLOW_COMMANDS = ("batch", "tune", "render", "reps", "msa-table", "targeting")
+#: Executed REPS (``reps --execute``) runs the paper's Fig. 16 setup on the simulated arm, over an
+#: hour of computing; the test runs the same command on the smallest learning problem.
+EXECUTED_REPS_SIZES = {"--updates": "1", "--samples": "4", "--repetitions": "1"}
 _EXIT_STATUS = re.compile(r"exit status (\d)")
 _FENCE = re.compile(r"^```([\w+-]*)[^\n]*\n(.*?)^```", re.S | re.M)
 
@@ -168,6 +171,11 @@ def plan(found: list[Example]) -> list[Example]:
                                    slow=bool(re.search(r"\bexecute\(", example.text))))
             continue
         argv = example.argv
+        if argv[0] == "cp" and example.written.startswith("make "):
+            planned.append(replace(example, skip="copies a figure just written into docs/ (a "
+                                                 "step of the make target, not a project "
+                                                 "command)"))
+            continue
         if argv[0] not in PYTHONS:
             planned.append(example)  # test_readme refuses it: it knows no way to run it
             continue
@@ -183,6 +191,9 @@ def plan(found: list[Example]) -> list[Example]:
         needs = _writers_of([a for a in argv[1:] if a not in outputs], planned)
         ready = replace(example, slow=slow, outputs=outputs, needs=needs)
         shrunk, why = _shrink(argv)
+        if command == "reps" and "--execute" in argv:
+            shrunk, why = _sized(shrunk, EXECUTED_REPS_SIZES), (
+                "the executed Fig. 16 setup runs thousands of executions (over an hour)")
         if shrunk != argv:
             planned.append(replace(ready, outputs=(), skip=f"skipped by design at full size: "
                                                            f"{why}; run with reduced sizes"))
@@ -201,6 +212,17 @@ def _shrink(argv: tuple[str, ...]) -> tuple[tuple[str, ...], str]:
                 reasons.append(f"{word} {words[i + 1]} takes minutes ({why})")
                 words[i + 1] = str(small)
     return tuple(words), "; ".join(reasons)
+
+
+def _sized(argv: tuple[str, ...], sizes: dict[str, str]) -> tuple[str, ...]:
+    """``argv`` with each option of ``sizes`` set to its value (added when absent)."""
+    words = list(argv)
+    for option, value in sizes.items():
+        if option in words[:-1]:
+            words[words.index(option) + 1] = value
+        else:
+            words += [option, value]
+    return tuple(words)
 
 
 def _python_paths(code: str) -> list[str]:
