@@ -27,6 +27,7 @@ from model import WritheProMP
 from scenarios.experiments.msa_table import msa_table
 from scenarios.experiments.quickstart import quickstart
 from scenarios.experiments.reps_learning import reps_experiment
+from scenarios.experiments.targeting import targeting
 from scenarios.experiments.tuning.report import report
 from scenarios.experiments.tuning.study import tell_summary
 from scenarios.figures.model_figures import plot_model
@@ -93,6 +94,8 @@ def _drive_every_writer(out: Path) -> None:
     reps_experiment("feeding", modes=("baseline", "writhe-mean"), updates=2, samples=4,
                     repetitions=2, out=out / "reps", progress=False)
     quickstart(out / "quickstart")
+    targeting(cases=("handwriting",), samples=20, directions=1, perturb_contexts=2,
+              out=out / "targeting")
     report(_small_study(), out / "tune")
     plot_sensitivity([{"mismatch": m, "tracking_rms_mm": 0.3 + m + 0.01 * k,
                        "msa_ratio": 1.4 + 0.1 * m} for m in (0.0, 0.1) for k in range(3)],

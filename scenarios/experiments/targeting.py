@@ -365,7 +365,7 @@ def plot_targeting(results: Sequence[dict], path: Path) -> Path:
                 ax.set_ylabel("achieved writhe offset (σ of p(w | s))", fontsize=8)
             ax.tick_params(labelsize=7)
             ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=6, loc="upper left")
+            ax.legend(fontsize=6, loc="upper left")  # every panel says what its marks are
     fig.suptitle("Writhe targeting: the writhe of the trajectories against the writhe asked "
                  "for", fontsize=10)
     fig.tight_layout()
