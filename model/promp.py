@@ -6,6 +6,9 @@ through the phase z = t / T of each demo (t from 0 s, T its duration), so demos 
 length and duration share one basis; derivatives with respect to time are the analytic basis
 derivatives divided by T (and T^2).
 
+Evaluation (trajectories, Eq. (3), curvature): :mod:`model.promp_evaluation`; the fitted state:
+:mod:`model.promp_state`.
+
 Estimation: per-demo weights by ridge least squares, (Phi^T Phi + ridge I)^-1 Phi^T y, in one
 batched solve; mu_omega the sample mean; Sigma_omega the maximum-likelihood sample covariance
 (1 / n_demos) plus ``cov_regularization`` * I (a covariance of N demos has rank <= N - 1);
@@ -28,15 +31,11 @@ from sklearn.base import BaseEstimator
 
 from ._validation import (
     as_demos,
-    as_finite_array,
-    as_increasing_times,
     as_nonnegative_float,
-    as_positive_float,
     as_positive_int,
     as_via_points,
 )
 from .basis import RBFBasis
-from .curvature import Curvature, curvature_from_derivatives
 from .errors import (
     InsufficientDataError,
     InvalidInputError,
@@ -44,8 +43,9 @@ from .errors import (
     SingularCovarianceError,
 )
 from .gaussian import Gaussian
-from .rest import REST_MODES, rest_ends, rest_matrix, rest_null_space
-from .state import StateReader
+from .promp_evaluation import PrompEvaluation
+from .promp_state import PrompState
+from .rest import rest_ends, rest_matrix, rest_null_space
 
 __all__ = ["ProMP"]
 
@@ -53,7 +53,7 @@ Demos = ArrayLike | Sequence[ArrayLike]
 Times = ArrayLike | Sequence[ArrayLike] | None
 
 
-class ProMP(BaseEstimator):
+class ProMP(PrompEvaluation, PrompState, BaseEstimator):
     """ProMP over n_dofs dimensions with normalized Gaussian RBFs in phase (Eqs. (1)-(3)).
 
     Parameters
@@ -246,111 +246,6 @@ class ProMP(BaseEstimator):
         null = self._null()
         return np.kron(np.eye(self.n_dofs_), null @ null.T)
 
-    # -------------------------------------------------------------- evaluation
-    def _check_fitted(self):
-        if not hasattr(self, "mean_"):
-            raise NotFittedError("this ProMP is not fitted yet; call fit(demos) first")
-
-    def _times(self, times, duration) -> tuple[np.ndarray, float]:
-        self._check_fitted()
-        T = self.duration_ if duration is None else as_positive_float(duration, "duration")
-        if times is None:
-            return self.times_ * (T / self.duration_), T
-        return as_increasing_times(np.atleast_1d(times), "times"), T
-
-    def _phi(self, times, duration, derivative: int) -> np.ndarray:
-        """d^k Phi / dt^k at ``times`` (s): shape (n_steps, n_basis), units 1/s^k."""
-        if isinstance(derivative, bool) or derivative not in (0, 1, 2):
-            raise InvalidInputError(f"derivative must be 0, 1 or 2, got {derivative!r}")
-        t, T = self._times(times, duration)
-        return self.basis_(t / T)[derivative] / T**derivative
-
-    def design(
-        self, times: ArrayLike | None, duration: float | None = None, derivative: int = 0
-    ) -> np.ndarray:
-        """Block design matrix Psi^T of Eq. (1), shape (n_steps * n_dofs, n_w).
-
-        Row ``t * n_dofs + d`` holds Psi_t^T's row d, so ``design(...) @ omega`` reshaped to
-        (n_steps, n_dofs) is the trajectory (derivative k: its k-th time derivative, per s^k).
-        """
-        return self._block(self._phi(times, duration, derivative))
-
-    def _block(self, phi: np.ndarray) -> np.ndarray:
-        """Stack Psi_t^T = I_d kron Phi_t^T for each row of ``phi`` (n_steps, n_basis)."""
-        eye = np.eye(self.n_dofs_)
-        return np.einsum("de,tb->tdeb", eye, phi).reshape(len(phi) * self.n_dofs_, -1)
-
-    def _weights_array(self, weights) -> np.ndarray:
-        n_w = self.n_dofs_ * self.basis_.n_basis
-        return as_finite_array(weights, "weights", ndim=(1, 2), last=n_w)
-
-    def _eval(self, w2: np.ndarray, phi: np.ndarray) -> np.ndarray:
-        """Trajectories (n, n_steps, n_dofs) of weights (n, n_w): one matrix product."""
-        y = w2.reshape(-1, self.basis_.n_basis) @ phi.T
-        return y.reshape(len(w2), self.n_dofs_, len(phi)).transpose(0, 2, 1)
-
-    def trajectory(
-        self, weights: ArrayLike, times: ArrayLike | None = None, duration: float | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Positions, velocities and accelerations of weight vectors, Eq. (1) and derivatives.
-
-        Parameters
-        ----------
-        weights : array_like, shape (n_w,) or (n_samples, n_w)
-        times : array_like, shape (n_steps,), optional
-            Times (s) from 0; default ``times_`` (rescaled to ``duration``).
-        duration : float, optional
-            Duration T (s) the phase spans; default ``duration_``.
-
-        Returns
-        -------
-        pos, vel, acc : numpy.ndarray, each (n_samples, n_steps, n_dofs) or (n_steps, n_dofs)
-            In m, m/s, m/s^2 (rad for joint DoFs).
-        """
-        self._check_fitted()
-        w = self._weights_array(weights)
-        t, T = self._times(times, duration)
-        phis = self.basis_(t / T)
-        out = tuple(self._eval(np.atleast_2d(w), p / T**k) for k, p in enumerate(phis))
-        return tuple(o[0] for o in out) if w.ndim == 1 else out
-
-    def mean_trajectory(
-        self, times: ArrayLike | None = None, duration: float | None = None
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Positions, velocities, accelerations of the mean weights, each (n_steps, n_dofs)."""
-        self._check_fitted()
-        return self.trajectory(self.mean_, times, duration)
-
-    def trajectory_covariance(
-        self,
-        times: ArrayLike | None = None,
-        duration: float | None = None,
-        derivative: int = 0,
-        noise: bool = True,
-    ) -> np.ndarray:
-        """Per-step covariance Psi_t^T Sigma_omega Psi_t (+ Sigma_y), Eq. (3).
-
-        Parameters
-        ----------
-        times, duration
-            As in :meth:`trajectory`.
-        derivative : int
-            0 positions (m^2), 1 velocities (m^2/s^2), 2 accelerations (m^2/s^4).
-        noise : bool
-            Add the observation noise Sigma_y (positions only), as in Eq. (3).
-
-        Returns
-        -------
-        numpy.ndarray, shape (n_steps, n_dofs, n_dofs)
-        """
-        phi = self._phi(times, duration, derivative)
-        nb, D = self.basis_.n_basis, self.n_dofs_
-        S = self.cov_.reshape(D, nb, D, nb)
-        cov = np.einsum("tb,dbec,tc->tde", phi, S, phi, optimize=True)
-        if derivative == 0 and noise:
-            cov = cov + self.noise_cov_
-        return cov
-
     # ---------------------------------------------------------------- sampling
     def weight_distribution(self) -> Gaussian:
         """The weight distribution N(mu_omega, Sigma_omega) of Eq. (2)."""
@@ -404,89 +299,3 @@ class ProMP(BaseEstimator):
         out = copy.copy(self)
         out.mean_, out.cov_ = post.mean, post.cov
         return out
-
-    def curvature(
-        self,
-        times: ArrayLike | None = None,
-        weights: ArrayLike | None = None,
-        duration: float | None = None,
-        **kw,
-    ) -> Curvature:
-        """Curvature of a trajectory from analytic derivatives, Eqs. (4)-(5).
-
-        ``weights`` (n_w,) default the mean; needs 2 or 3 DoFs (Cartesian positions).
-        ``kw`` goes to :func:`~model.curvature.curvature_from_derivatives`.
-        """
-        self._check_fitted()
-        if self.n_dofs_ not in (2, 3):
-            raise InvalidInputError(f"curvature needs 2 or 3 DoFs, the ProMP has {self.n_dofs_}")
-        w = self.mean_ if weights is None else as_finite_array(weights, "weights", ndim=1)
-        pos, vel, acc = self.trajectory(w, times, duration)
-        return curvature_from_derivatives(pos, vel, acc, **kw)
-
-    # ------------------------------------------------------------------ state
-    def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
-        """The fitted state: JSON-able ``meta`` and float ``arrays`` (see :meth:`from_state`)."""
-        self._check_fitted()
-        meta = {
-            "params": self.get_params(),
-            "n_dofs": int(self.n_dofs_),
-            "rest_ends": list(self.rest_ends_),
-        }
-        arrays = {
-            "weights": self.weights_,
-            "mean": self.mean_,
-            "cov": self.cov_,
-            "noise_cov": self.noise_cov_,
-            "times": self.times_,
-            "duration": np.asarray(self.duration_, dtype=float),
-        }
-        return meta, arrays
-
-    @classmethod
-    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray], what: str = "promp") -> ProMP:
-        """A fitted ProMP from :meth:`to_state`'s output, every field checked.
-
-        Raises
-        ------
-        InvalidInputError
-            Naming the field that is missing, of the wrong type or shape, NaN/inf, out of
-            range (durations <= 0, empty or non-increasing time grids, absurd sizes) or not a
-            symmetric PSD covariance.
-        """
-        r = StateReader(meta, arrays, what)
-        p = StateReader(r.value("params", dict), {}, f"{what} params")
-        promp = cls(
-            p.integer("n_basis", 1, 10_000),
-            ridge=p.number("ridge", 0.0),
-            cov_regularization=p.number("cov_regularization", 0.0),
-            width=p.number("width", 0.0, allow_none=True),
-            rest=p.choice("rest", REST_MODES),
-            rest_order=p.integer("rest_order", 1, 2),
-        )
-        if promp.width is not None and promp.width <= 0:
-            raise p.fail("'width' must be > 0")
-        unknown = set(r.meta_values["params"]) - set(promp.get_params())
-        if unknown:
-            raise p.fail(f"unknown parameters {sorted(unknown)}")
-        n_dofs = r.integer("n_dofs", 1, 1_000)
-        n_w = n_dofs * promp.n_basis
-        ends = r.value("rest_ends", list)
-        if any(e not in ("start", "end") for e in ends) or len(set(ends)) != len(ends):
-            raise r.fail(f"'rest_ends' must list distinct 'start'/'end', got {ends!r}")
-        weights = r.array("weights", (None, n_w))
-        if len(weights) < 2:
-            raise r.fail("array 'weights' needs the weights of >= 2 demonstrations")
-        duration = float(r.positive("duration", ()))
-        times = r.increasing_times("times")
-        if times[-1] > duration * (1 + 1e-9):
-            raise r.fail(f"time grid ends at {times[-1]} s, after the duration {duration} s")
-        promp.basis_ = RBFBasis(promp.n_basis, promp.width)
-        promp.n_dofs_ = n_dofs
-        promp.rest_ends_ = tuple(ends)
-        promp.weights_ = weights
-        promp.mean_ = r.array("mean", (n_w,))
-        promp.cov_ = r.covariance("cov", n_w)
-        promp.noise_cov_ = r.covariance("noise_cov", n_dofs)
-        promp.times_, promp.duration_, promp.n_steps_ = times, duration, len(times)
-        return promp

@@ -16,7 +16,8 @@ The paper's pipeline, made to find curling axes (docs/design.md, "Segment discov
    :func:`~model.partition.partition_fewest`. A cut has to make the parts flat to pay.
 5. Each part yields one segment through its mean dominant centre of curvature, along its plane
    normal, as long as the mean radius of its dominant points (Eq. (21)), kept clear of the path
-   (the demonstrations must not cross it, or their writhe jumps by 1/2; see ``_segment``).
+   (the demonstrations must not cross it, or their writhe jumps by 1/2;
+   :func:`model.segment_placement.place_segment`).
 
 Per part (Algorithm 1, :mod:`model.part_planes`): the centres of curvature of the part's
 *curling* points (R <= l and not
@@ -54,7 +55,8 @@ from .errors import InvalidInputError
 from .filtration import Candidate, Filtration, filtration_candidates
 from .part_planes import PartPlane, fit_part_plane
 from .partition import Partition, part_cost_table, partition_fewest
-from .two_means import TwoMeans
+from .segment_placement import place_segment, writhe_segment
+from .segment_profile import binormal_turning, rest_window, total_turning
 
 __all__ = ["SegmentDiscovery", "binormal_turning", "find_segments", "writhe_segment"]
 
@@ -137,91 +139,6 @@ class SegmentDiscovery:
         return np.sqrt(np.maximum(best, 0.0) / n) / self.scale
 
 
-def writhe_segment(
-    centers: ArrayLike, dominant: ArrayLike, radius: ArrayLike, normal: ArrayLike
-) -> np.ndarray:
-    """Segment of one part, Eq. (21): ``[q - R/2 n, q + R/2 n]``.
-
-    Parameters
-    ----------
-    centers : array_like, shape (n_points, 3)
-        Centres of curvature (m) of the part.
-    dominant : array_like of bool, shape (n_points,)
-        Dominant-cluster mask (at least one True); q is the mean of the dominant centres.
-    radius : array_like, shape (n_points,)
-        Radii of curvature (m) of the part; R is the mean over the dominant points.
-    normal : array_like, shape (3,)
-        Unit plane normal n_j.
-
-    Returns
-    -------
-    ndarray, shape (2, 3)
-        Start and end point (m).
-    """
-    c = as_points(centers, "centers", min_points=1)
-    mask = np.asarray(dominant, dtype=bool)
-    if mask.shape != (len(c),) or not mask.any():
-        raise InvalidInputError("dominant must mark at least one of the centres")
-    q = c[mask].mean(axis=0)
-    half = 0.5 * float(np.mean(as_finite_array(radius, "radius", ndim=1)[mask]))
-    n = as_finite_array(normal, "normal", ndim=1, last=3)
-    return np.stack([q - half * n, q + half * n])
-
-
-def _total_turning(p: np.ndarray) -> float:
-    d = np.diff(p, axis=0)
-    d = d[np.linalg.norm(d, axis=1) > 0]
-    if len(d) < 2:
-        return 0.0
-    # atan2(|a x b|, a . b) keeps its precision for nearly parallel edges, unlike arccos.
-    cross = np.linalg.norm(np.cross(d[:-1], d[1:]), axis=1)
-    return float(np.sum(np.arctan2(cross, np.sum(d[:-1] * d[1:], axis=1))))
-
-
-def _rest_window(speed: np.ndarray, rest_speed: float, min_len: int) -> tuple[int, int]:
-    """Samples between the rest before the motion and the rest after it."""
-    n, peak = len(speed), float(speed.max())
-    if peak <= 0:
-        return 0, n
-    fast = np.flatnonzero(speed >= 0.5 * peak)
-    slow = speed < rest_speed * peak
-    before = np.flatnonzero(slow[: fast[0]])
-    after = np.flatnonzero(slow[fast[-1] :])
-    a0 = int(before[-1]) + 1 if before.size else 0
-    a1 = int(fast[-1] + after[0]) if after.size else n
-    return (a0, a1) if a1 - a0 >= min_len else (0, n)
-
-
-def binormal_turning(binormals: ArrayLike) -> np.ndarray:
-    """Turning rate of the unit binormal (rad per sample), the rotation of the osculating plane.
-
-    The angle between consecutive unit binormals, atan2(|b_i x b_i+1|, b_i . b_i+1), averaged
-    onto the samples. Where y' x y'' = 0 (an inflection, a straight stretch) the binormal is
-    undefined and the last defined one is carried over, so a flip at an inflection shows as a
-    turn of pi.
-
-    Parameters
-    ----------
-    binormals : array_like, shape (n, 3)
-        y' x y'' (any scale).
-
-    Returns
-    -------
-    ndarray, shape (n,)
-    """
-    b = as_finite_array(binormals, "binormals", ndim=2, last=3)
-    norm = np.linalg.norm(b, axis=1)
-    defined = norm > 1e-12 * max(float(norm.max(initial=0.0)), np.finfo(float).tiny)
-    if len(b) < 2 or not defined.any():
-        return np.zeros(len(b))
-    last = np.maximum.accumulate(np.where(defined, np.arange(len(b)), -1))
-    last[last < 0] = int(np.flatnonzero(defined)[0])
-    u = b[last] / norm[last, None]
-    step = np.arctan2(np.linalg.norm(np.cross(u[:-1], u[1:]), axis=1),
-                      np.sum(u[:-1] * u[1:], axis=1))
-    return np.concatenate([step[:1], 0.5 * (step[:-1] + step[1:]), step[-1:]])
-
-
 def _merge(a: tuple[Candidate, ...], b: tuple[Candidate, ...], margin: int) -> np.ndarray:
     """Indices of two candidate sets, increasing, at most one per ``margin`` samples."""
     out: list[int] = []
@@ -276,7 +193,8 @@ def find_segments(
         k-means restarts per part.
     demos : array_like, shape (n_demos, n_steps, 3), optional
         The (decontextualized) demonstrations whose writhe the segments will measure; each
-        segment is kept clear of them (default: clear of ``positions``), see ``_segment``.
+        segment is kept clear of them (default: clear of ``positions``), see
+        :func:`model.segment_placement.place_segment`.
 
     Returns
     -------
@@ -302,7 +220,7 @@ def find_segments(
     rest_speed = as_nonnegative_float(rest_speed, "rest_speed")
     n_init = as_positive_int(n_init, "n_init")
 
-    a0, a1 = _rest_window(fields["speed"], rest_speed, 2 * margin + 1)
+    a0, a1 = rest_window(fields["speed"], rest_speed, 2 * margin + 1)
     pw = p[a0:a1]
     scale = float(np.sqrt(np.mean(np.sum((pw - pw.mean(axis=0)) ** 2, axis=1))))
     scale = max(scale, np.finfo(float).tiny)
@@ -343,7 +261,7 @@ def find_segments(
     part = partition_fewest(table, (tolerance * scale) ** 2 * (a1 - a0))
     chosen = (0, *part.cuts, len(bounds) - 1)
     planes = tuple(plane(i, j) for i, j in zip(chosen[:-1], chosen[1:], strict=True))
-    segments = np.stack([_segment(pl, p, centers, radius, scale, paths, seed, n_init)
+    segments = np.stack([place_segment(pl, p, centers, radius, scale, paths, seed, n_init)
                          for pl in planes])
     return SegmentDiscovery(
         positions=p,
@@ -362,49 +280,5 @@ def find_segments(
         cut_indices=bounds[list(part.cuts)],
         planes=planes,
         segments=segments,
-        total_turning=_total_turning(p),
+        total_turning=total_turning(p),
     )
-
-
-def _segment_clearance(seg: np.ndarray, points: np.ndarray) -> float:
-    """Smallest distance (m) of ``points`` (k, 3) to the segment ``seg`` (2, 3)."""
-    a, ab = seg[0], seg[1] - seg[0]
-    t = np.clip((points - a) @ ab / max(float(ab @ ab), np.finfo(float).tiny), 0.0, 1.0)
-    return float(np.min(np.linalg.norm(points - (a + t[:, None] * ab), axis=1)))
-
-
-def _segment(pl: PartPlane, p, centers, radius, scale: float, paths: np.ndarray, seed: int,
-             n_init: int) -> np.ndarray:
-    """Eq. (21) for one part, placed clear of the paths its writhe is taken of.
-
-    A part without curling points (straight) is centred on itself. Otherwise the segment goes
-    through the mean dominant centre. If a path passes closer to it than a quarter of its
-    length R -- the centres came from bends on both sides of the path, as at the apex of a
-    there-and-back motion, and demonstrations crossing the segment would make their writhe
-    jump by 1/2 -- the dominant centres are split in two again and the cluster whose segment
-    keeps the larger share of R clear is kept, as long as that improves.
-    """
-    sl = slice(pl.start, pl.stop + 1)
-    if not pl.dominant.any():
-        q = p[sl].mean(axis=0)
-        return np.stack([q - 0.5 * scale * pl.normal, q + 0.5 * scale * pl.normal])
-
-    def placed(mask):
-        seg = writhe_segment(centers[sl], mask, radius[sl], pl.normal)
-        return _segment_clearance(seg, paths) / float(radius[sl][mask].mean()), seg
-
-    mask = pl.dominant.copy()
-    clear, seg = placed(mask)
-    while clear < 0.25 and mask.sum() >= 2:
-        idx = np.flatnonzero(mask)
-        labels = TwoMeans(n_init=n_init, random_state=seed).fit_predict(centers[sl][idx])
-        options = []
-        for k in (0, 1):
-            sub = np.zeros_like(mask)
-            sub[idx[labels == k]] = True
-            options.append((*placed(sub), sub))
-        best = max(options, key=lambda o: o[0])
-        if best[0] <= clear:
-            break
-        clear, seg, mask = best
-    return seg

@@ -13,15 +13,14 @@ up to 8 cm, past a segment through the mean scoop), which made their GLI jump wi
 a trajectory conditioned on a writhe then did not have it (docs/design.md, "Writhe width"). The
 raw demos are resampled to the common phase grid first.
 
-Sampling modes and perturbations: :mod:`model.writhe_sampling`. Planar (2-D) demos get z = 0
-for the writhe; every trajectory returned keeps the demos' dimension.
+Sampling modes and perturbations: :mod:`model.writhe_sampling`; the writhe of any trajectory:
+:mod:`model.writhe_measure`; the fitted state and its files: :mod:`model.writhe_state`. Planar
+(2-D) demos get z = 0 for the writhe; every trajectory returned keeps the demos' dimension.
 """
 
 from __future__ import annotations
 
 import logging
-import numbers
-from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -31,14 +30,12 @@ from ._validation import as_demos, as_finite_array, as_positive_int, as_seed
 from .errors import InsufficientDataError, InvalidInputError, NotFittedError
 from .gaussian import Gaussian, context_gain
 from .promp import ProMP
-from .rest import REST_MODES
 from .segments import find_segments
-from .serialization import read_model_file, write_model_file
-from .state import StateReader
 from .writhe_basis import DEFAULT_SHARE, WritheBasis, default_writhe_dim
 from .writhe_joint import WritheJoint
+from .writhe_measure import WritheMeasure
 from .writhe_sampling import MODES, WritheSampler, WritheSamples
-from .writhe_vector import chunk_writhe
+from .writhe_state import WritheState
 
 __all__ = ["MODES", "WritheSamples", "WritheProMP"]
 
@@ -48,7 +45,7 @@ logger = logging.getLogger(__name__)
 _STRAIGHT_TURNING = 1e-3
 
 
-class WritheProMP(WritheSampler, BaseEstimator):
+class WritheProMP(WritheSampler, WritheMeasure, WritheState, BaseEstimator):
     """ProMP augmented with the writhe of its trajectories (Sects. 3-4, Eq. (22)).
 
     Parameters
@@ -263,201 +260,9 @@ class WritheProMP(WritheSampler, BaseEstimator):
         self._check_fitted()
         return self.joint_.weights_distribution(context, writhe)
 
-    def decontextualized(self, positions: ArrayLike, context: ArrayLike) -> np.ndarray:
-        """Trajectories with the linear effect of their context removed, Eq. (16).
-
-        z_t = y_t - Psi_t^T Sigma_ws Sigma_s^-1 (s - mu_s), with Psi_t on the model's phase grid
-        when the trajectories have its ``n_steps_`` samples, else on a uniform phase grid.
-
-        Parameters
-        ----------
-        positions : array_like, shape (n, n_steps, n_dofs) or (n_steps, n_dofs)
-        context : array_like, shape (n_context,) (shared) or (n, n_context)
-
-        Returns
-        -------
-        ndarray, shape of ``positions``
-        """
-        self._check_fitted()
-        return self._remove_context(positions, context)
-
-    def _remove_context(self, positions, context) -> np.ndarray:
-        y = as_finite_array(positions, "positions", ndim=(2, 3), last=self.promp_.n_dofs_)
-        if self.context_gain_ is None:
-            raise InvalidInputError("the model was fitted without contexts; nothing to remove")
-        single = y.ndim == 2
-        y3 = y[None] if single else y
-        s = as_finite_array(context, "context", ndim=(1, 2), last=len(self.context_mean_))
-        s = np.broadcast_to(s, (len(y3), s.shape[-1])) if s.ndim == 1 else s
-        if len(s) != len(y3):
-            raise InvalidInputError(f"context has {len(s)} rows for {len(y3)} trajectories")
-        n_steps = y3.shape[1]
-        p = self.promp_
-        phase = (p.times_ / p.times_[-1] if n_steps == p.n_steps_
-                 else np.linspace(0.0, 1.0, n_steps))
-        shift = p.trajectory((s - self.context_mean_) @ self.context_gain_.T,
-                             times=phase * p.duration_)[0]
-        z = y3 - shift
-        return z[0] if single else z
-
-    def _chunk_writhe(self, positions: np.ndarray, context) -> np.ndarray:
-        if self.context_gain_ is not None:
-            if context is None:
-                raise InvalidInputError(
-                    "the model was fitted with contexts: pass each trajectory's context, its "
-                    "writhe is taken after removing the context's effect (Eq. (16))"
-                )
-            positions = self._remove_context(positions, context)
-        elif context is not None:
-            raise InvalidInputError("the model was fitted without contexts; pass context=None")
-        cw = chunk_writhe(positions, self.segments_, self.n_chunks_)
-        return cw.reshape(cw.shape[:-2] + (-1,))
-
-    def chunk_writhe(self, positions: ArrayLike, context: ArrayLike | None = None) -> np.ndarray:
-        """Algorithm 3's writhe of any trajectories against ``segments_``.
-
-        Parameters
-        ----------
-        positions : array_like, shape (n, n_steps, n_dofs) or (n_steps, n_dofs)
-            On the model's phase grid (chunks are cut by sample index).
-        context : array_like, shape (n_context,) or (n, n_context); required with contexts
-            The trajectories are decontextualized first (:meth:`decontextualized`).
-
-        Returns
-        -------
-        ndarray, shape (n, n_chunks_ * n_segments) or (n_chunks_ * n_segments,)
-            ``[..., chunk * n_segments + segment]``.
-        """
-        self._check_fitted()
-        return self._chunk_writhe(positions, context)
-
-    def writhe_vectors(self, positions: ArrayLike, context: ArrayLike | None = None
-                       ) -> np.ndarray:
-        """The model's writhe w of any trajectories (as ``writhe_``), see :meth:`chunk_writhe`.
-
-        Returns
-        -------
-        ndarray, shape (n, writhe_dim_) or (writhe_dim_,)
-        """
-        return self.writhe_basis_.transform(self.chunk_writhe(positions, context))
-
     def trajectory(
         self, weights: ArrayLike, times: ArrayLike | None = None, duration: float | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Positions, velocities, accelerations of ProMP weights (Eq. (1)); see ProMP."""
         self._check_fitted()
         return self.promp_.trajectory(weights, times, duration)
-
-    # -------------------------------------------------------------- persistence
-    def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
-        """The fitted state: JSON-able ``meta`` and float ``arrays`` (see :meth:`from_state`).
-
-        ``random_state`` is stored only if it is an int (a Generator has no JSON form; a loaded
-        model never refits).
-        """
-        self._check_fitted()
-        params = self.get_params()
-        if not isinstance(params["random_state"], int | type(None)):
-            params["random_state"] = None
-        meta = {"params": params, "n_chunks": self.n_chunks_,
-                "writhe_explained": self.writhe_explained_}
-        arrays = {"segments": self.segments_, "mean_weights": self.mean_weights_,
-                  "chunk_writhe": self.chunk_writhe_}
-        if self.contexts_ is not None:
-            arrays |= {"contexts": self.contexts_, "context_gain": self.context_gain_,
-                       "context_mean": self.context_mean_}
-        for name, part in (("promp", self.promp_), ("joint", self.joint_),
-                           ("basis", self.writhe_basis_)):
-            part_meta, part_arrays = part.to_state()
-            meta[name] = part_meta
-            arrays |= {f"{name}.{k}": v for k, v in part_arrays.items()}
-        return meta, arrays
-
-    @classmethod
-    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> WritheProMP:
-        """A fitted model from :meth:`to_state`'s output, every field checked.
-
-        Raises
-        ------
-        InvalidInputError
-            Naming the field that is missing, inconsistent or out of range.
-        """
-        r = StateReader(meta, arrays, "model")
-        model = cls(**_params(r.value("params", dict)))
-        parts = {}
-        for name in ("promp", "joint", "basis"):
-            prefix = f"{name}."
-            parts[name] = (r.value(name, dict),
-                           {k[len(prefix):]: v for k, v in arrays.items() if k.startswith(prefix)})
-        promp = ProMP.from_state(*parts["promp"])
-        if promp.n_dofs_ not in (2, 3):
-            raise r.fail(f"promp has {promp.n_dofs_} DoFs; a writhe model has 2 or 3")
-        n_w, n_demos = len(promp.mean_), len(promp.weights_)
-        segments = r.array("segments", (None, 2, 3))
-        n_chunks = r.integer("n_chunks", 1, 100_000)
-        chunks = r.array("chunk_writhe", (n_demos, n_chunks * len(segments)))
-        basis = WritheBasis.from_state(*parts["basis"])
-        if len(basis.mean) != chunks.shape[1]:
-            raise r.fail(f"the writhe basis maps {len(basis.mean)} chunk-writhe components, "
-                         f"the chunk writhe has {chunks.shape[1]}")
-        joint = WritheJoint.from_state(*parts["joint"], n_w=n_w)
-        if joint.d_w != basis.dim:
-            raise r.fail(f"the joint holds a {joint.d_w}-D writhe, the basis gives {basis.dim}")
-        contexts = gain = s_mean = None
-        if joint.d_s:
-            contexts = r.array("contexts", (n_demos, joint.d_s))
-            gain = r.array("context_gain", (n_w, joint.d_s))
-            s_mean = r.array("context_mean", (joint.d_s,))
-        elif "contexts" in arrays:
-            raise r.fail("contexts are stored but the joint has no context block")
-        model.context_gain_, model.context_mean_ = gain, s_mean
-        model.promp_, model.joint_, model.writhe_basis_ = promp, joint, basis
-        model.discovery_ = None
-        model.segments_, model.n_chunks_, model.contexts_ = segments, n_chunks, contexts
-        model.mean_weights_ = r.array("mean_weights", (n_w,))
-        model.chunk_writhe_ = chunks
-        model.writhe_ = basis.transform(chunks)
-        model.writhe_dim_ = basis.dim
-        model.writhe_explained_ = r.number("writhe_explained", -1e-9, 1.0 + 1e-9)
-        return model
-
-    def save(self, path: str | Path) -> None:
-        """Write the fitted model to ``path`` (.npz, no pickle; :mod:`model.serialization`)."""
-        write_model_file(path, *self.to_state())
-
-    @classmethod
-    def load(cls, path: str | Path) -> WritheProMP:
-        """Read a model written by :meth:`save`.
-
-        Raises
-        ------
-        InvalidInputError
-            If the file is empty, truncated, tampered or inconsistent (saying what is wrong).
-        """
-        return cls.from_state(*read_model_file(path))
-
-
-def _params(params: dict) -> dict:
-    """Constructor arguments from a file, each of a type and range the estimator accepts."""
-    r = StateReader(params, {}, "model params")
-    known = set(WritheProMP().get_params())
-    unknown = set(params) - known
-    if unknown:
-        raise r.fail(f"unknown parameters {sorted(unknown)}")
-    out = {
-        "n_basis": r.integer("n_basis", 1, 10_000),
-        "n_levels": r.integer("n_levels", 2, 100_000),
-        "margin": r.integer("margin", 1, 100_000),
-        "tolerance": r.number("tolerance", 0.0),
-        "ridge": r.number("ridge", 0.0),
-        "cov_regularization": r.number("cov_regularization", 0.0),
-        "regularization": r.number("regularization", 0.0),
-        "rest": r.choice("rest", REST_MODES),
-        "rest_order": r.integer("rest_order", 1, 2),
-    }
-    for key in ("n_chunks", "writhe_dim", "random_state"):
-        v = r.value(key, (int, type(None)))
-        if isinstance(v, numbers.Integral) and v < 0:
-            raise r.fail(f"{key!r} must be >= 0, got {v}")
-        out[key] = v
-    return out
