@@ -6,16 +6,13 @@ what makes it consistent (docs/design.md, "Model files").
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Self
 
 import numpy as np
 
 from .basis import RBFBasis
 from .rest import REST_MODES
 from .state import StateReader
-
-if TYPE_CHECKING:
-    from .promp import ProMP
 
 __all__ = ["PrompState"]
 
@@ -42,7 +39,7 @@ class PrompState:
         return meta, arrays
 
     @classmethod
-    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray], what: str = "promp") -> ProMP:
+    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray], what: str = "promp") -> Self:
         """A fitted ProMP from :meth:`to_state`'s output, every field checked.
 
         Raises

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numbers
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Self
 
 import numpy as np
 
@@ -20,9 +20,6 @@ from .serialization import read_model_file, write_model_file
 from .state import StateReader
 from .writhe_basis import WritheBasis
 from .writhe_joint import WritheJoint
-
-if TYPE_CHECKING:
-    from .writhe_promp import WritheProMP
 
 __all__ = ["WritheState"]
 
@@ -56,7 +53,7 @@ class WritheState:
         return meta, arrays
 
     @classmethod
-    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> WritheProMP:
+    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> Self:
         """A fitted model from :meth:`to_state`'s output, every field checked.
 
         Raises
@@ -108,7 +105,7 @@ class WritheState:
         write_model_file(path, *self.to_state())
 
     @classmethod
-    def load(cls, path: str | Path) -> WritheProMP:
+    def load(cls, path: str | Path) -> Self:
         """Read a model written by :meth:`save`.
 
         Raises

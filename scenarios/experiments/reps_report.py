@@ -67,6 +67,20 @@ def to_markdown(result: dict) -> str:
     return text
 
 
+#: One colour per learner in every figure, whichever learners a run has (the default run's order).
+_COLOURS = {"baseline": "C0", "mean": "C1", "writhe": "C3", "writhe-mean": "C4",
+            "writhe-space": "C7", "context-space": "C8", "pca-space": "C9"}
+_FREE_COLOURS = ("C2", "C5", "C6", "tab:olive", "tab:brown", "k")
+
+
+def learner_colours(labels: list[str]) -> dict[str, str]:
+    """A colour per learner label: fixed for the named learners, so the same learner looks the
+    same in the sample- and mean-mapping figures; the β-labelled ones (``shrunk(0.5)``,
+    ``tempered(0.5)``) take the free colours in order of appearance."""
+    free = iter(_FREE_COLOURS * (1 + len(labels) // len(_FREE_COLOURS)))
+    return {lab: _COLOURS[lab] if lab in _COLOURS else next(free) for lab in labels}
+
+
 def plot_curves(result: dict, path: Path) -> Path:
     """Mean reward per update over runs, with a band of two standard deviations (Fig. 16).
 
@@ -86,7 +100,7 @@ def plot_curves(result: dict, path: Path) -> Path:
                               f"(weights: {result['mapping']} of p(ω | z, s))"))
     fig = Figure(figsize=(6.2 * len(panels), 4.4))
     axes = fig.subplots(1, len(panels), squeeze=False, sharey=True)[0]
-    cmap = {lab: f"C{k % 10}" for k, lab in enumerate(curves)}
+    cmap = learner_colours(list(curves))
     n_runs = result["repetitions"]
     for ax, (labels, title) in zip(axes, panels, strict=True):
         for lab in labels:
