@@ -24,6 +24,13 @@ realistic plant") its torque at the reference velocity a period ahead, ``tau_f(d
 added as feedforward: the torque acts one period after it is computed, when the reference
 velocity is ``dq_next``.
 
+With an ``observer`` (:class:`executor.disturbance.AccelerationObserver`, the realistic plant)
+the torque is ``tau = RNEA(q, dq, u + z)``: ``z`` (rad/s^2) is the estimate of the acceleration
+the unmodelled dynamics take away, added *outside* the clip, so that the limits bound what the
+arm does (``u``) rather than the disturbance's rejection, and the torque bounds below apply to
+the total (the QP solves for ``u`` with ``M z`` in the torque). :attr:`sent` is ``u + z``, the
+acceleration the model expects from the torque sent (the estimator predicts with it).
+
 With ``tau_rate_max`` (N m/s; the realistic plant's interface, libfranka's 1000 N m/s) the
 torque bounds are narrowed to ``tau_prev +- (1 - COMMAND_MARGIN) tau_rate_max dt`` around the
 previous torque sent, and the same QP finds the acceleration nearest ``u`` whose torque is
@@ -48,6 +55,7 @@ import pinocchio as pin
 import qpsolvers
 
 from controllers.panda import PandaModel
+from executor.disturbance import AccelerationObserver
 
 _array = np.array
 _rnea = pin.rnea
@@ -74,6 +82,9 @@ class JointTorqueControl:
         :class:`executor.plant_friction.GazFriction`; None: none.
     tau_rate_max : float, optional
         Torque-rate limit to keep the commands within (N m/s); None: none.
+    observer : AccelerationObserver, optional
+        Disturbance compensation outside the clip (the torque is ``RNEA(q, dq, u + z)``);
+        None: none.
 
     Attributes
     ----------
@@ -81,6 +92,8 @@ class JointTorqueControl:
         The acceleration bound of the commands (rad/s^2): ``1 - COMMAND_MARGIN`` of the limit.
     u : list of float
         The last commanded acceleration (rad/s^2), within the limits.
+    sent : list of float
+        The last ``u + z`` (rad/s^2): ``u`` without an observer.
     n_limited : int
         Ticks at which the command was cut since :meth:`reset`.
     n_torque_limited : int
@@ -88,9 +101,10 @@ class JointTorqueControl:
     """
 
     def __init__(self, robot: PandaModel, kp: float, kd: float, dt: float,
-                 friction=None, tau_rate_max: float | None = None) -> None:
+                 friction=None, tau_rate_max: float | None = None,
+                 observer: AccelerationObserver | None = None) -> None:
         lim = robot.limits
-        self.friction = friction
+        self.friction, self.observer = friction, observer
         self._dtau = None if tau_rate_max is None else (1.0 - COMMAND_MARGIN) * tau_rate_max * dt
         self.model, self.data = robot.model, robot.data
         self.kp, self.kd, self.dt = float(kp), float(kd), float(dt)
@@ -112,8 +126,11 @@ class JointTorqueControl:
     def reset(self, u: Sequence[float] | None = None) -> None:
         """Set the previous command (rad/s^2; default 0) and zero :attr:`n_limited`."""
         self.u = [0.0] * len(self.a_max) if u is None else [float(x) for x in u]
+        self.sent = self.u
         self.n_limited = self.n_torque_limited = 0
         self._tau_prev: list[float] | None = None
+        if self.observer is not None:
+            self.observer.reset()
 
     def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
                 dq_ref: Sequence[float], dq_next: Sequence[float]
@@ -161,24 +178,37 @@ class JointTorqueControl:
         previous, self.u = self.u, u
         q_arr, dq_arr = _array(q), _array(dq)
         ff = None if self.friction is None else self.friction.torque(dq_next)
-        tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(u))
+        z = self._estimate(q_arr, dq)
+        c = u if z is None else [a + b for a, b in zip(u, z, strict=True)]
+        tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
         tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
         t_lo, t_hi = self._torque_box()
         tau = [lo if x < lo else hi if x > hi else x
                for x, lo, hi in zip(tau_cmd, t_lo, t_hi, strict=True)]
         if tau != tau_cmd and all(map(math.isfinite, tau_cmd)):
             u = self.u = self._within_torque(q_arr, dq_arr, np.array(u), np.array(previous),
-                                             0.0 if ff is None else ff, t_lo, t_hi)
-            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(u))
+                                             0.0 if ff is None else ff, t_lo, t_hi, z)
+            c = u if z is None else [a + b for a, b in zip(u, z, strict=True)]
+            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
             tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
             tau = [lo if x < lo else hi if x > hi else x
                    for x, lo, hi in zip(tau_cmd, t_lo, t_hi, strict=True)]
             limited = True
             self.n_torque_limited += 1
+        self.sent = c
+        if z is not None:
+            self.observer.sent(c)
         if self._dtau is not None and all(map(math.isfinite, tau)):
             self._tau_prev = tau
         self.n_limited += limited
         return u, tau_cmd, tau, limited
+
+    def _estimate(self, q: np.ndarray, dq: Sequence[float]) -> list[float] | None:
+        """The observer's disturbance estimate ``z`` (rad/s^2) at this tick, or None."""
+        if self.observer is None:
+            return None
+        M = pin.crba(self.model, self.data, q)
+        return self.observer.update(dq, np.triu(M) + np.triu(M, 1).T)
 
     def _torque_box(self) -> tuple[list[float], list[float]]:
         """Bounds of this tick's torque (N m): the limits, within the rate box if any."""
@@ -191,14 +221,16 @@ class JointTorqueControl:
 
     def _within_torque(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray,
                        previous: np.ndarray, ff: np.ndarray | float, t_lo: Sequence[float],
-                       t_hi: Sequence[float]) -> list[float]:
+                       t_hi: Sequence[float], z: Sequence[float] | None = None) -> list[float]:
         """The acceleration nearest ``u`` in the command box whose torque (feedforward ``ff``
-        included) is within ``[t_lo, t_hi]``."""
+        and the compensation ``M z`` included) is within ``[t_lo, t_hi]``."""
         model, data = self.model, self.data
         t_lo, t_hi = np.asarray(t_lo), np.asarray(t_hi)
         M = pin.crba(model, data, q)
         M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
         h = pin.nonLinearEffects(model, data, q, dq) + ff
+        if z is not None:
+            h = h + M @ np.asarray(z)
         lo = np.maximum(-self._a, previous - self._jdt)
         hi = np.minimum(self._a, previous + self._jdt)
         G = np.vstack([M, -M])

@@ -45,7 +45,7 @@ from executor.faults import CollisionGuard, Fault, Watchdog, as_fault
 from executor.interrupt import Interrupt
 from executor.joint_control import JointTorqueControl
 from executor.plant import Plant
-from executor.plants import controller_friction, controller_rate_limit
+from executor.plants import controller_friction, controller_observer, controller_rate_limit
 from executor.prepare import HOLD_S, RunSetup
 from executor.record import complete_rows
 from executor.runlog import (
@@ -152,7 +152,8 @@ class ControlLoop:
         self.dt = dt = setup.reference.dt
         self.joints = JointTorqueControl(robot, settings.kp, settings.kd, dt,
                                          controller_friction(settings),
-                                         controller_rate_limit(settings))
+                                         controller_rate_limit(settings),
+                                         controller_observer(settings, robot, dt))
         self.brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, dt)
         self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
         self._model, self._data, self._tcp = robot.model, robot.data, robot.tcp_frame_id
@@ -281,7 +282,7 @@ class ControlLoop:
             self.recorder.n, self.recorder.final_dq = state.i, state.dq_true
             raise LoopEnded
         state.q_true, state.dq_true = q_true, dq_true
-        state.q, state.dq = self.estimator.observe(q_true, dq_true, state.u)
+        state.q, state.dq = self.estimator.observe(q_true, dq_true, self.joints.sent)
 
     def faults(self, state: TickState, target: tuple) -> None:
         """Stop the arm on what the new state shows: watchdog, contacts, a signal."""

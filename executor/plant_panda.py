@@ -36,6 +36,8 @@ from executor.sim import PandaSim, SceneBox
 
 #: libfranka's torque-rate limit (N m/s per joint, ``kMaxTorqueRate``).
 TAU_RATE_MAX = 1000.0
+#: Periods between the state a torque is computed from and the step it acts in.
+DELAY_PERIODS = 1
 
 
 class PandaPlant(PandaSim):
@@ -80,7 +82,7 @@ class PandaPlant(PandaSim):
         """The preset's name and every parameter of the plant."""
         return {"name": "panda", "urdf": self.urdf_path.name, "rate_hz": 1.0 / self.dt,
                 "inertials": "identified (Gaz et al. 2019 via MuJoCo Menagerie panda.xml)",
-                "friction": self.friction.describe(), "delay_periods": 1,
+                "friction": self.friction.describe(), "delay_periods": DELAY_PERIODS,
                 "tau_rate_max_nm_s": self.tau_rate_max, "tau_max_nm": self.tau_max.tolist(),
                 **self.parameters}
 
@@ -126,4 +128,4 @@ class PandaPlant(PandaSim):
         return acting
 
 
-__all__ = ["TAU_RATE_MAX", "PandaPlant"]
+__all__ = ["DELAY_PERIODS", "TAU_RATE_MAX", "PandaPlant"]

@@ -23,10 +23,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from controllers.panda import PandaModel, panda_urdf_path
+from executor.disturbance import DISTURBANCE_FRACTION, AccelerationObserver
 from executor.plant import Plant
 from executor.plant_friction import GazFriction
 from executor.plant_inertials import SCALED_LINKS, load_payload, plant_urdf
-from executor.plant_panda import TAU_RATE_MAX, PandaPlant
+from executor.plant_panda import DELAY_PERIODS, TAU_RATE_MAX, PandaPlant
 from executor.sim import PandaSim
 
 if TYPE_CHECKING:
@@ -106,6 +107,18 @@ def controller_rate_limit(settings: ExecutorSettings) -> float | None:
     return TAU_RATE_MAX if settings.plant == "panda" else None
 
 
+def controller_observer(settings: ExecutorSettings, robot: PandaModel, dt: float
+                        ) -> AccelerationObserver | None:
+    """The disturbance observer of the controller (docs/design.md, "Executor: gains for the
+    realistic plant"): on the ``panda`` plant, where the model lacks the friction and the
+    interface delays by :data:`~executor.plant_panda.DELAY_PERIODS`; none on the ideal plant
+    (plant = model: nothing to compensate, the controller kept plain for verification)."""
+    if settings.plant != "panda":
+        return None
+    return AccelerationObserver(dt, DISTURBANCE_FRACTION * robot.limits.tau_max,
+                                delay_periods=DELAY_PERIODS)
+
+
 def controller_model(settings: ExecutorSettings, robot: PandaModel | None = None) -> PandaModel:
     """The controller's model for a run: ``robot`` (default example-robot-data's Panda), or,
     when the payload is known to the controller, that URDF with the payload link added (its
@@ -118,5 +131,5 @@ def controller_model(settings: ExecutorSettings, robot: PandaModel | None = None
 
 
 __all__ = ["MISMATCH_STREAM", "PLANTS", "PLANT_GAINS", "controller_friction", "controller_model",
-           "controller_rate_limit", "make_plant",
+           "controller_observer", "controller_rate_limit", "make_plant",
            "mismatch_factors"]

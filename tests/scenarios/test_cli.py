@@ -249,3 +249,20 @@ def test_executor_run_refuses_a_bad_context_in_one_line(capsys):
                              extra_commands=[add_run_parser])
     assert code == 2
     assert "takes 6 context values" in _one_error_line(capsys.readouterr().err)
+
+
+def test_a_plan_at_the_acceleration_budget_tracks_on_the_panda_plant(tmp_path, capsys):
+    """The sampled table-touch plan of seed 3 is time-scaled to 0.8 of the joint acceleration
+    limits; the unmodelled friction asks for more than the other 20 %. With the compensation
+    outside the clip (docs/design.md, "Executor: gains for the realistic plant") it tracks
+    within the plausible band with no limit violation; the controller without it ended
+    `unreachable` with 16 acceleration violations."""
+    code = executor_cli.main(["run", "table-touch", "--mode", "writhe-mean", "--seed", "3",
+                              "--out", str(tmp_path), "--no-plots"],
+                             extra_commands=[add_run_parser])
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert code == 0 and summary["status"] == "ok", summary.get("message")
+    assert summary["plant"]["name"] == "panda" and not summary["settings"]["friction_feedforward"]
+    assert summary["n_limit_violations"] == 0, summary["limit_violations"]
+    assert 0.02 <= summary["tracking_rms_mm"] <= 2.0
+    assert summary["orientation_max_deg"] < 5.0
