@@ -1,11 +1,13 @@
 """What the realistic plant changes, measured: ``python -m executor.plant_study --out DIR``.
 
-Runs the shipped circle (``plans/circle.csv``) and the shipped scenario plan
-(``plans/table_touch.csv``) on the ``ideal`` and ``panda`` plants and prints, per run, the
-tracking RMS and maximum (mm), executed / planned MSA, the torque peak (N m) and the torque-rate
-peak (N m/s); then runs the scenario plan on the panda plant at ``mismatch`` scales 0-0.3 (three
-seeds each) and writes ``DIR/mismatch_sensitivity.png`` (tracking RMS and executed / planned MSA
-against the scale) and ``DIR/plant_study.json`` (every number).
+Runs the shipped circle (``plans/circle.csv``) and one shipped plan per scenario
+(``plans/feeding.csv``, ``table_touch.csv``, ``shaking.csv``, ``handwriting.csv``; their recipes
+in ``plans/README.md``) on the ``ideal`` and ``panda`` plants and prints, per run, the status,
+the tracking RMS and maximum (mm), executed / planned MSA, the torque peak (N m), the
+torque-rate peak (N m/s) and the limit violations; then runs the table-touch plan on the panda
+plant at ``mismatch`` scales 0-0.3 (three seeds each) and writes
+``DIR/mismatch_sensitivity.png`` (tracking RMS and executed / planned MSA against the scale) and
+``DIR/plant_study.json`` (every number).
 """
 
 from __future__ import annotations
@@ -22,7 +24,8 @@ from executor.plan import load_plan
 from executor.settings import ExecutorSettings
 
 ROOT = Path(__file__).resolve().parents[1]
-PLANS = {"circle": ROOT / "plans" / "circle.csv", "table_touch": ROOT / "plans" / "table_touch.csv"}
+PLANS = {name: ROOT / "plans" / f"{name}.csv"
+         for name in ("circle", "feeding", "table_touch", "shaking", "handwriting")}
 SCALES = (0.0, 0.1, 0.2, 0.3)
 SEEDS = (0, 1, 2)
 
@@ -81,11 +84,11 @@ def main(argv: list[str] | None = None) -> int:
     plot_sensitivity(sensitivity, args.out / "mismatch_sensitivity.png")
     (args.out / "plant_study.json").write_text(json.dumps(
         {"plans": table, "mismatch": sensitivity}, indent=1))
-    print("| plan | plant | RMS (mm) | max (mm) | exec/plan MSA | torque peak (N m) "
+    print("| plan | plant | status | RMS (mm) | max (mm) | exec/plan MSA | torque peak (N m) "
           "| torque-rate peak (N m/s) | limit violations |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|")
     for r in table:
-        print(f"| {r['plan']} | {r['plant']} | {r['tracking_rms_mm']:.3f} | "
+        print(f"| {r['plan']} | {r['plant']} | {r['status']} | {r['tracking_rms_mm']:.3f} | "
               f"{r['tracking_max_mm']:.3f} | {r['msa_ratio']:.3f} | {r['torque_peak_nm']:.1f} | "
               f"{r['torque_rate_peak_nm_s']:.0f} | {r['n_limit_violations']} |")
     for scale in SCALES:
