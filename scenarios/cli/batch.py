@@ -6,6 +6,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from executor.cli_options import add_plant_options, harden, plant_settings
 from executor.settings import ExecutorSettings
 from scenarios.batch.backends import ray_cluster
 from scenarios.batch.runner import BACKENDS, run_batch
@@ -51,6 +52,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--overwrite", action="store_true",
                    help="replace DIR wholesale even if it holds files no run wrote")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_plant_options(p)
+    harden(p)
     p.set_defaults(run=run, log_level=logging.ERROR)
     return p
 
@@ -59,7 +62,8 @@ def run(args: argparse.Namespace) -> int:
     """Run the batch; exit status 0 if every plan is ``ok``, else 1 (:func:`batch_exit_code`)."""
     scene = () if args.scene is None else read_scene(args.scene)
     settings = ExecutorSettings(seed=args.seed, solver=args.solver, rate_hz=args.rate,
-                                measurement_noise_std=args.noise, scene=scene, plots=args.plots)
+                                measurement_noise_std=args.noise, scene=scene, plots=args.plots,
+                                **plant_settings(args))
     with ray_cluster(args.ray_address if args.backend == "ray" else None):
         summaries = run_batch(args.plans, settings, jobs=args.jobs, backend=args.backend,
                               out_dir=args.out, progress=not args.no_progress,

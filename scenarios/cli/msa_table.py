@@ -6,6 +6,8 @@ import argparse
 import json
 from pathlib import Path
 
+from executor.cli_options import add_plant_options, harden, plant_settings
+from executor.settings import ExecutorSettings
 from scenarios.batch.runner import BACKENDS
 from scenarios.cli import values
 from scenarios.cli.contract import EXIT_OK
@@ -45,6 +47,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--out", type=Path, default=Path("runs/msa_table"),
                    help="output root; one folder per scenario")
     p.add_argument("--json", action="store_true", help="print the JSON instead of Markdown")
+    add_plant_options(p)
+    harden(p)
     p.set_defaults(run=run)
     return p
 
@@ -55,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
     results = []
     for name in names:
         res = msa_table(name, args.samples, args.execute, args.seed, args.betas,
-                        args.out / name, args.jobs, args.backend, args.rest)
+                        args.out / name, args.jobs, args.backend, args.rest,
+                        executor=ExecutorSettings(**plant_settings(args)))
         results.append(res)
         if not args.json:
             print(to_markdown(res))

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from executor.cli_options import add_plant_options, harden, plant_settings
+from executor.settings import ExecutorSettings
 from scenarios.batch.runner import BACKENDS
 from scenarios.cli import values
 from scenarios.cli.contract import EXIT_OK
@@ -47,6 +49,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--jobs", type=values.jobs, default=1, help="parallel executions")
     p.add_argument("--backend", default="joblib", choices=BACKENDS)
     p.add_argument("--out", type=Path, default=Path("runs/reps"))
+    add_plant_options(p)
+    harden(p)
     p.set_defaults(run=run)
     return p
 
@@ -56,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
     res = reps_experiment(args.scenario, args.modes, args.beta, args.updates, args.samples,
                           args.repetitions, args.epsilon, args.msa_weight, args.seed,
                           args.execute, args.out, jobs=args.jobs, backend=args.backend,
-                          mapping=args.mapping)
+                          mapping=args.mapping,
+                          executor=ExecutorSettings(**plant_settings(args)))
     print(to_markdown(res))
     print(f"outputs in {args.out}/ (reps.json, reps.md, reps_curves.png)")
     return EXIT_OK

@@ -6,6 +6,7 @@ import argparse
 import logging
 from pathlib import Path
 
+from executor.cli_options import add_plant_options, harden, plant_settings
 from executor.plan import load_plan
 from scenarios.batch.runner import BACKENDS
 from scenarios.cli import values
@@ -48,6 +49,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--jobs", type=values.jobs, default=1, help="trials executed in parallel")
     p.add_argument("--backend", choices=BACKENDS, default="joblib")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    add_plant_options(p)
+    harden(p)
     p.set_defaults(run=run, log_level=logging.ERROR)
     return p
 
@@ -56,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     """Add the trials, write the report, print the front."""
     storage = args.storage or f"sqlite:///{args.out / 'study.db'}"
     plan = load_plan(args.plan)
-    base = tuning_settings(args.seed, measurement_noise_std=args.noise)
+    base = tuning_settings(args.seed, measurement_noise_std=args.noise, **plant_settings(args))
     study = tune(plan, args.trials, storage, args.study_name, seed=args.seed,
                  sampler=args.sampler, jobs=args.jobs, backend=args.backend, base=base,
                  progress=not args.no_progress)

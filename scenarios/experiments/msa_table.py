@@ -249,8 +249,11 @@ def fit_table_model(scenario, seed: int, rest: str) -> tuple[WritheProMP, object
 def msa_table(name: str, samples: int = 1000, execute_k: int = 0, seed: int = 0,
               betas: Sequence[float] = DEFAULT_BETAS, out: Path | None = None,
               jobs: int = 1, backend: str = "joblib", rest: str = "auto",
-              progress: bool = True) -> dict:
+              progress: bool = True, executor: ExecutorSettings | None = None) -> dict:
     """Build the MSA tables of one scenario; write its files if ``out`` is given.
+
+    ``executor``: the settings the executed plans run with (plant, mismatch, ...; default
+    :class:`~executor.settings.ExecutorSettings`'s), ``seed`` and no plots in place.
 
     Raises
     ------
@@ -272,7 +275,7 @@ def msa_table(name: str, samples: int = 1000, execute_k: int = 0, seed: int = 0,
         if other not in by_rest:
             by_rest[other] = planned_table(fit_table_model(scenario, seed, other)[0], contexts,
                                            samples, specs, seed)
-    settings = ExecutorSettings(seed=seed, plots=False)
+    settings = dataclasses.replace(executor or ExecutorSettings(), seed=seed, plots=False)
     provenance = execution_provenance(settings)  # the code that runs, before it runs
     executed = None
     if execute_k > 0:

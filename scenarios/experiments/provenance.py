@@ -13,6 +13,8 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+from executor.disturbance import OBSERVER_TIME_CONSTANT_S
+from executor.plant_panda import DELAY_PERIODS, TAU_RATE_MAX
 from executor.settings import ExecutorSettings
 
 _ROOT = Path(__file__).resolve().parents[2]
@@ -35,14 +37,35 @@ def code_version() -> str:
     return commit.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
+def plant_label(s: dict) -> str:
+    """The plant of the settings ``s`` (:meth:`ExecutorSettings.as_dict`) and the controller
+    that drives it, in words."""
+    gains = f"computed torque (kp {s.get('kp'):g}, kd {s.get('kd'):g})"
+    if s.get("plant") != "panda":
+        return ("plant ideal (PyBullet, example-robot-data panda.urdf: the controller's own "
+                f"model) under {gains}")
+    extra = []
+    if s.get("mismatch"):
+        extra.append(f"mismatch {s['mismatch']:g}")
+    if s.get("payload_mass_kg"):
+        extra.append(f"payload {s['payload_mass_kg']:g} kg"
+                     f"{' (known)' if s.get('payload_known') else ''}")
+    compensation = f"the disturbance observer (T {1e3 * OBSERVER_TIME_CONSTANT_S:g} ms)"
+    if s.get("friction_feedforward"):
+        compensation += " and friction feedforward"
+    return ("plant panda (PyBullet, identified inertials, Gaz et al. joint friction, "
+            f"{DELAY_PERIODS}-period delay, {TAU_RATE_MAX:g} N m/s torque-rate limit"
+            + "".join(f", {e}" for e in extra)
+            + f") under {gains} with {compensation}")
+
+
 def execution_label(settings: ExecutorSettings) -> str:
     """One line naming the plant and the executor settings the executed numbers came from."""
     s = settings.as_dict()
     noise = s.get("measurement_noise_std", 0.0)
     scaling = "on" if s.get("time_scaling") else "off"
-    return (f"simulated Franka Panda (PyBullet, example-robot-data panda.urdf) under computed "
-            f"torque (kp {s.get('kp'):g}, kd {s.get('kd'):g}), {s.get('solver')} differential "
-            f"IK at {s.get('rate_hz'):g} Hz, time scaling {scaling}, joint measurement noise "
+    return (f"simulated Franka Panda, {plant_label(s)}, {s.get('solver')} differential IK at "
+            f"{s.get('rate_hz'):g} Hz, time scaling {scaling}, joint measurement noise "
             f"{noise:g} rad; code {code_version()}")
 
 

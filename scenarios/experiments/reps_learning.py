@@ -31,7 +31,7 @@ Outputs: ``reps.json``, ``reps.md``, ``reps_curves.png`` in ``out``.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -244,8 +244,12 @@ def reps_experiment(name: str = "feeding", modes: Sequence[str] | None = None,
                     repetitions: int = 10, epsilon: float = 0.5,
                     msa_weight: float | None = None, seed: int = 0, execute: bool = False,
                     out: Path | None = None, progress: bool = True, jobs: int = 1,
-                    backend: str = "joblib", mapping: str = "sample") -> dict:
+                    backend: str = "joblib", mapping: str = "sample",
+                    executor: ExecutorSettings | None = None) -> dict:
     """Learning curves of every mode; writes ``out`` if given.
+
+    ``executor``: the settings executed rollouts run with (plant, mismatch, ...; default
+    :class:`~executor.settings.ExecutorSettings`'s), ``seed`` and no plots in place.
 
     ``modes=None``: every mode of :data:`REPS_MODES` the task supports (``context-space``
     needs a context); ``writhe-mean`` brings its equal-variance control (:func:`learner_specs`).
@@ -265,7 +269,7 @@ def reps_experiment(name: str = "feeding", modes: Sequence[str] | None = None,
     learners = [Learner(lab, r, make_search(task, m, b, mapping),
                         np.random.default_rng([seed, label_key(lab), r]))
                 for lab, m, b in specs for r in range(repetitions)]
-    settings = ExecutorSettings(seed=seed, plots=False)
+    settings = replace(executor or ExecutorSettings(), seed=seed, plots=False)
     execution = Execution(settings, seed, jobs, backend) if execute else None
     provenance = execution_provenance(settings)  # the code that runs, before it runs
     run_learners(task, learners, updates, samples, epsilon, execution, progress)

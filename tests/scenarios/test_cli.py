@@ -8,6 +8,7 @@ also runs once on a small input.
 
 from __future__ import annotations
 
+import importlib
 import json
 import subprocess
 import sys
@@ -266,3 +267,84 @@ def test_a_plan_at_the_acceleration_budget_tracks_on_the_panda_plant(tmp_path, c
     assert summary["n_limit_violations"] == 0, summary["limit_violations"]
     assert 0.02 <= summary["tracking_rms_mm"] <= 2.0
     assert summary["orientation_max_deg"] < 5.0
+
+
+# -- the plant of the commands that execute plans ---------------------------------------------
+
+
+@pytest.fixture
+def executed_plants(monkeypatch):
+    """The plant of every run the batch runner executes (the plant's own description, from the
+    run's summary), whichever experiment calls it."""
+    # By module: the package exports functions of the same names.
+    msa_module = importlib.import_module("scenarios.experiments.msa_table")
+    rollouts_module = importlib.import_module("scenarios.experiments.rollouts")
+    seen: list[str] = []
+
+    def spying(real):
+        def run_batch(*args, **kwargs):
+            summaries = real(*args, **kwargs)
+            seen.extend(s["plant"]["name"] for s in summaries)
+            return summaries
+        return run_batch
+
+    monkeypatch.setattr(msa_module, "run_batch", spying(msa_module.run_batch))
+    monkeypatch.setattr(rollouts_module, "run_batch", spying(rollouts_module.run_batch))
+    return seen
+
+
+@pytest.mark.parametrize("plant", ["panda", "ideal"])
+def test_reps_and_msa_table_execute_on_the_plant_asked_for(plant, executed_plants, tmp_path,
+                                                           capsys):
+    """Default panda, as ``executor run``; the provenance line names the plant and its gains."""
+    option = [] if plant == "panda" else ["--plant", plant]
+    assert main(["reps", "--modes", "baseline", "--updates", "0", "--samples", "2",
+                 "--repetitions", "1", "--execute", "--out", str(tmp_path / "reps"),
+                 *option]) == 0
+    reps = json.loads((tmp_path / "reps" / "reps.json").read_text())
+    assert main(["msa-table", "--scenario", "shaking", "--samples", "2", "--execute", "1",
+                 "--betas", "--out", str(tmp_path / "msa"), "--json", *option]) == 0
+    capsys.readouterr()
+    msa = json.loads((tmp_path / "msa" / "shaking" / "msa_table.json").read_text())
+    assert len(executed_plants) == 2 + 5 and set(executed_plants) == {plant}
+    gains = {"panda": "kp 2500, kd 100", "ideal": "kp 900, kd 60"}[plant]
+    for result in (reps, msa):
+        assert result["execution"]["settings"]["plant"] == plant
+        assert f"plant {plant} (" in result["execution"]["label"]
+        assert gains in result["execution"]["label"]
+    assert f"plant {plant} (" in (tmp_path / "reps" / "reps.md").read_text()
+
+
+def test_batch_and_tune_take_the_plant_options(tmp_path, plan_files, capsys):
+    out = tmp_path / "out"
+    assert main(["batch", plan_files[0], "--backend", "serial", "--out", str(out),
+                 "--no-progress", "--plant", "panda", "--mismatch", "0.1"]) == 0
+    table = pd.read_parquet(out / "batch.parquet")
+    assert list(table["plant.name"]) == ["panda"] and list(table["plant.mismatch"]) == [0.1]
+    assert main(["batch", plan_files[0], "--backend", "serial", "--out", str(out),
+                 "--no-progress", "--plant", "ideal"]) == 0
+    assert list(pd.read_parquet(out / "batch.parquet")["plant.name"]) == ["ideal"]
+    code, err = None, ""
+    try:
+        code = main(["batch", plan_files[0], "--out", str(out), "--mismatch", "-1"])
+    except SystemExit as exc:
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2 and "--mismatch" in err and "Traceback" not in err
+    tune_parser = build_parser()
+    args = tune_parser.parse_args(["tune", "--plant", "ideal", "--mismatch", "0.2"])
+    assert (args.plant, args.mismatch) == ("ideal", 0.2)
+    assert tune_parser.parse_args(["tune"]).plant == "panda"
+
+
+@pytest.mark.parametrize("name", ["feeding", "shaking", "handwriting"])
+def test_the_shipped_scenario_plans_are_what_their_recipe_makes(name, tmp_path, capsys):
+    """plans/README.md's recipe for the plans ``executor.plant_study`` runs per scenario."""
+    assert executor_cli.main(["run", name, "--mode", "writhe-mean", "--seed", "0", "--out",
+                              str(tmp_path), "--no-plots", "--plant", "ideal"],
+                             extra_commands=[add_run_parser]) == 0
+    capsys.readouterr()
+    made = pd.read_csv(tmp_path / "plan.csv")
+    shipped = pd.read_csv(ROOT / "plans" / f"{name}.csv")
+    assert list(made.columns) == list(shipped.columns) == ["t", "x", "y", "z"]
+    np.testing.assert_allclose(made.to_numpy(), shipped.to_numpy(), rtol=0, atol=1e-12)
