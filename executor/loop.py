@@ -63,6 +63,7 @@ from executor.runlog import (
 from executor.sensing import StateEstimator
 from executor.settings import ExecutorSettings
 from executor.shaping import CartesianShaper
+from executor.tcp_motion import tcp_motion
 
 #: Completed rows are written to the run folder's ``log.parts/`` every this many ticks.
 CHUNK_TICKS = 4096
@@ -156,6 +157,7 @@ class ControlLoop:
         self.brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, dt)
         self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
         self._model, self._data, self._tcp = robot.model, robot.data, robot.tcp_frame_id
+        self._motion = tcp_motion(robot)  # the record's TCP kinematics, a chunk at a time
         self.collisions = (CollisionGuard(lim, dt, BRAKE_FRACTION) if plant.touchable
                            else None)
         self._p0 = setup.reference.position[0].tolist()
@@ -269,7 +271,7 @@ class ControlLoop:
         rec.n = i + 1
         if self.parts is not None and rec.n - rec.n_completed > CHUNK_TICKS:
             start = rec.n_completed
-            complete_rows(rec, self.setup, self.setup.n_settle, rec.n - 1)
+            complete_rows(rec, self.setup, self.setup.n_settle, rec.n - 1, self._motion)
             self.parts.write(rec.log(start, rec.n_completed))
 
     def sense(self, state: TickState) -> None:
@@ -328,7 +330,7 @@ class ControlLoop:
         rec = self.recorder
         if rec.final_dq is None and state is not None:
             rec.final_dq = state.dq_true
-        complete_rows(rec, self.setup, self.setup.n_settle, rec.n)
+        complete_rows(rec, self.setup, self.setup.n_settle, rec.n, self._motion)
         self.wall_s = time.perf_counter() - self._wall0
         self.cpu_s = time.process_time() - self._cpu0
 

@@ -8,25 +8,23 @@ written to disk are complete) and at its end.
 from __future__ import annotations
 
 import numpy as np
-import pinocchio as pin
 from scipy.spatial.transform import Rotation
 
 from executor.prepare import RunSetup
 from executor.runlog import TRACK, RunRecorder
-
-_forward_kinematics, _frame_placement = pin.forwardKinematics, pin.updateFramePlacement
-_frame_velocity, _frame_acceleration = pin.getFrameVelocity, pin.getFrameClassicalAcceleration
+from executor.tcp_motion import TcpMotion
 
 
-def complete_rows(rec: RunRecorder, setup: RunSetup, n_settle: int, stop: int) -> None:
+def complete_rows(rec: RunRecorder, setup: RunSetup, n_settle: int, stop: int,
+                  motion: TcpMotion | None = None) -> None:
     """Fill the derived fields of rows ``rec.n_completed:stop`` and advance ``n_completed``.
 
     Time; the plan reference (each tick's reference tick, its velocity and acceleration while
     tracking); the executed joint acceleration ``(dq[i+1] - dq[i]) / dt`` (the last row's from
     ``rec.final_dq``); the executed TCP position, velocity ``J q'``, acceleration
     ``J q'' + J' q'`` and orientation from the recorded ``q``, ``q'``, ``q''``; the tracking
-    error against the plan; the orientation's angle to the target. The kinematics take one
-    Pinocchio pass per row (nothing batches them over configurations).
+    error against the plan; the orientation's angle to the target. The kinematics are
+    ``motion``'s (:mod:`executor.tcp_motion`).
 
     Parameters
     ----------
@@ -36,6 +34,9 @@ def complete_rows(rec: RunRecorder, setup: RunSetup, n_settle: int, stop: int) -
         Ticks of the settle phase (tick ``n_settle`` is the plan's t = 0).
     stop : int
         End of the range; ``stop <= rec.n - 1``, or ``rec.n`` once ``rec.final_dq`` is set.
+    motion : TcpMotion, optional
+        Default: :class:`~executor.tcp_motion.TcpMotion` of the setup's robot (one Pinocchio
+        pass per row).
     """
     start = rec.n_completed
     if stop <= start:
@@ -56,18 +57,9 @@ def complete_rows(rec: RunRecorder, setup: RunSetup, n_settle: int, stop: int) -
     else:
         nxt = np.vstack([rec.dq[start + 1:stop], np.asarray(rec.final_dq, float)[None]])
     rec.ddq[rows] = (nxt - rec.dq[rows]) / dt
-    model, data, tcp = robot.model, robot.data, robot.tcp_frame_id
-    world = pin.LOCAL_WORLD_ALIGNED
-    placements = np.empty((stop - start, 4, 4))
-    velocity, acceleration = rec.tcp_vel[rows], rec.tcp_acc[rows]
-    for j, (q, dq, ddq) in enumerate(zip(rec.q[rows], rec.dq[rows], rec.ddq[rows],
-                                         strict=True)):
-        _forward_kinematics(model, data, q, dq, ddq)
-        placements[j] = _frame_placement(model, data, tcp).homogeneous
-        velocity[j] = _frame_velocity(model, data, tcp, world).linear
-        acceleration[j] = _frame_acceleration(model, data, tcp, world).linear
-    rec.tcp_pos[rows] = placements[:, :3, 3]
-    rotations = placements[:, :3, :3]
+    motion = TcpMotion(robot) if motion is None else motion
+    rec.tcp_pos[rows], rotations, rec.tcp_vel[rows], rec.tcp_acc[rows] = motion(
+        rec.q[rows], rec.dq[rows], rec.ddq[rows])
     rec.tracking_error[rows] = np.linalg.norm(rec.tcp_pos[rows] - rec.ref_pos[rows], axis=1)
     executed = Rotation.from_matrix(rotations)
     target = (Rotation.from_matrix(setup.hold_rotation) if setup.rotations is None
