@@ -16,7 +16,8 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, wait
 from typing import Any
 
-from scenarios.batch.worker import Item, crashed_summary, run_item
+from executor.status import INTERRUPTED
+from scenarios.batch.worker import Item, crashed_summary, not_run_summary, run_item
 from scenarios.errors import ScenarioInputError
 
 Worker = Callable[[Item], tuple[int, dict]]
@@ -133,16 +134,38 @@ def run_ray(items: list[Item], jobs: int, stop: StopFlag | None = None,
             while queue and len(pending) < jobs and not _stopped(stop):
                 item = queue.pop(0)
                 pending[remote.remote(item)] = item
-            done, _ = ray.wait(list(pending), num_returns=1)
+            done = _ray_wait(ray, pending, stop)
             item = pending.pop(done[0])
             try:
                 yield ray.get(done[0])
+            except ray.exceptions.TaskCancelledError:
+                # Cancelled on SIGINT before it started (a started one brakes and returns).
+                yield not_run_summary(item, INTERRUPTED, "not run: the batch was interrupted")
             except ray.exceptions.RayError as exc:
                 # The worker died (not an exception of the run, which run_item catches).
                 yield crashed_summary(item, exc)
     finally:
         if started:
             ray.shutdown()
+
+
+def _ray_wait(ray: Any, pending: dict[Any, Item], stop: StopFlag | None) -> list:
+    """The first finished of ``pending``; a KeyboardInterrupt here sets ``stop`` and waits on.
+
+    Ray's workers are not in the driver's process group, so the SIGINT is passed on by
+    ``ray.cancel``: a running task gets it as a signal, brakes and returns its "interrupted"
+    summary (:func:`executor.interrupt.interruptible`), one not started yet is dropped. Leaving
+    here instead would shut Ray down under the running ones, their run folders left staged.
+    """
+    while True:
+        try:
+            return ray.wait(list(pending), num_returns=1)[0]
+        except KeyboardInterrupt:
+            if stop is None:
+                raise
+            stop.set()
+            for ref in pending:
+                ray.cancel(ref)
 
 
 def _import_ray() -> Any:

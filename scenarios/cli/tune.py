@@ -4,15 +4,16 @@ from __future__ import annotations
 
 import argparse
 import logging
+import sys
 from pathlib import Path
 
 from executor.plan import load_plan
 from scenarios.batch.runner import BACKENDS
 from scenarios.cli import values
-from scenarios.cli.contract import EXIT_OK
+from scenarios.cli.contract import EXIT_OK, EXIT_STOPPED
 from scenarios.experiments.tuning.report import report
 from scenarios.experiments.tuning.space import tuning_settings
-from scenarios.experiments.tuning.study import SAMPLERS, redacted, tune
+from scenarios.experiments.tuning.study import LAST_SESSION_INTERRUPTED, SAMPLERS, redacted, tune
 
 # The example plan shipped beside the packages (a source checkout or an editable install).
 DEFAULT_PLAN = Path(__file__).resolve().parents[2] / "plans" / "circle.csv"
@@ -53,7 +54,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
-    """Add the trials, write the report, print the front."""
+    """Add the trials, write the report, print the front; exit status 1 after SIGINT (the
+    report of the trials so far is written all the same)."""
     storage = args.storage or f"sqlite:///{args.out / 'study.db'}"
     plan = load_plan(args.plan)
     base = tuning_settings(args.seed, measurement_noise_std=args.noise)
@@ -78,4 +80,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"defaults (trial {d['trial']}): tracking_rms_mm {d['tracking_rms_mm']:.4g}, "
               f"executed_msa {d['executed_msa']:.4g}, on the front: {d['on_front']}")
     print(f"outputs: {args.out / 'pareto.json'}, {args.out / 'pareto.png'}")
+    if study.user_attrs.get(LAST_SESSION_INTERRUPTED):
+        print("interrupted", file=sys.stderr)
+        return EXIT_STOPPED
     return EXIT_OK

@@ -120,12 +120,15 @@ def test_a_killed_batch_leaves_the_earlier_one_intact(tmp_path):
     assert read_manifest(out)["complete"]
 
 
-def test_sigint_brakes_the_running_items_and_writes_the_table(tmp_path):
+@pytest.mark.parametrize("backend", ["joblib", "ray"])
+def test_sigint_brakes_the_running_items_and_writes_the_table(tmp_path, backend):
+    if backend == "ray":
+        pytest.importorskip("ray")
     # Plans long enough (10 s, about 1 s of computing on an idle core) that both running items
     # are still running half a second after the second one started.
     plans = _plans(tmp_path / "plans", ["a", "b", "c", "d"], duration=10.0)
     out = tmp_path / "batch"
-    proc = _batch(plans, out, "--jobs", "2", wait=False)
+    proc = _batch(plans, out, "--jobs", "2", "--backend", backend, wait=False)
     deadline = time.monotonic() + 120
     while not (tmp_path / "batch.incomplete" / "run_0001.incomplete").exists():
         assert proc.poll() is None and time.monotonic() < deadline
@@ -139,6 +142,10 @@ def test_sigint_brakes_the_running_items_and_writes_the_table(tmp_path):
     started = table["message"].str.startswith("SIGINT received")
     assert started[:2].all() and not started[2:].any()  # the two running ones braked
     assert (table.loc[:1, "stop_joint_acc_peak_ratio"] <= 1.0).all()
+    # The folder is the committed batch: every started run committed, nothing staged or locked.
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["run_0000", "run_0001"]
+    assert not list(out.glob("*.lock")) and not (tmp_path / "batch.incomplete").exists()
+    assert read_manifest(out)["complete"]
 
 
 @pytest.mark.parametrize("option", [["--jobs", "0"], ["--rate", "-5"], ["--seed", "-1"],

@@ -9,9 +9,12 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 import signal
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 import optuna
@@ -42,6 +45,7 @@ from scenarios.experiments.tuning.study import (
     tune,
 )
 
+ROOT = Path(__file__).resolve().parents[2]
 BASE = tuning_settings(seed=0, settle_s=0.1)
 
 
@@ -280,3 +284,26 @@ def test_storage_passwords_are_masked_in_messages():
     assert redacted("postgresql://tuner:s3cret@db.example/optuna") == (
         "postgresql://tuner:***@db.example/optuna")
     assert redacted("sqlite:///runs/tune/study.db") == "sqlite:///runs/tune/study.db"
+
+
+def test_sigint_fails_the_running_trial_writes_the_report_and_exits_1(tmp_path):
+    # A plan long enough (20 s, seconds of computing) that the first trial is still running
+    # a second after the study was created.
+    plan = tmp_path / "long.csv"
+    circle_plan(frequency_hz=0.25, turns=5.0, ease_s=0.5).to_csv(plan)
+    out = tmp_path / "tune"
+    proc = subprocess.Popen([sys.executable, "-m", "scenarios", "tune", "--trials", "3",
+                             "--plan", str(plan), "--out", str(out), "--no-progress"],
+                            cwd=ROOT, env={**os.environ, "MPLBACKEND": "Agg"},
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not (out / "study.db").exists():
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    time.sleep(1.0)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1 and "Traceback" not in err, err
+    assert "interrupted" in err
+    content = json.loads((out / "pareto.json").read_text())
+    assert content["interrupted_trials"] == [0] and content["n_trials"] == 1

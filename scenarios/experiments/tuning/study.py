@@ -37,6 +37,8 @@ FAULT_CONSTRAINT, LIMIT_CONSTRAINT = "fault", "limit_violations"
 MAX_TRACKING_RMS_MM = 5.0
 #: ``user_attrs["status"]`` of a trial that a killed process left RUNNING, failed on resume.
 INTERRUPTED = "interrupted"
+#: Study attribute: whether the last :func:`tune` session on it ended on SIGINT.
+LAST_SESSION_INTERRUPTED = "last_session_interrupted"
 
 
 def make_sampler(name: str, seed: int) -> optuna.samplers.BaseSampler:
@@ -147,6 +149,7 @@ def tune(plan: Plan, n_trials: int, storage: str, study_name: str = "controller"
     study.sampler = make_sampler(sampler, resumed_seed(seed, len(study.trials)))
     if not study.trials:
         study.enqueue_trial(default_params(base), user_attrs={"defaults": True})
+    study.set_user_attr(LAST_SESSION_INTERRUPTED, False)
     with quiet_optuna(), tqdm(total=n_trials, desc="tune", unit="trial",
                                disable=not progress) as bar:
         done = 0
@@ -175,7 +178,10 @@ def tune(plan: Plan, n_trials: int, storage: str, study_name: str = "controller"
             front = pareto_front(study)
             bar.set_postfix(front=len(front))
             if any(s["status"] == INTERRUPTED for s in summaries):
-                break  # SIGINT: the interrupted trials are failed, the study is kept
+                # SIGINT: the interrupted trials are failed, the study is kept; the command
+                # line exits with the interrupted status.
+                study.set_user_attr(LAST_SESSION_INTERRUPTED, True)
+                break
     return study
 
 
