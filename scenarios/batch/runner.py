@@ -169,6 +169,23 @@ def _execute(plans: list[Plan], settings_list: list[ExecutorSettings], root: Pat
     return summaries
 
 
+class BatchInterrupted(KeyboardInterrupt):  # noqa: N818 (a KeyboardInterrupt, as SIGINT)
+    """SIGINT interrupted a batch inside an experiment: its running executions were braked,
+    and the command ends as interrupted (exit status 1, ``interrupted`` on stderr)."""
+
+
+def raise_if_interrupted(summaries: Sequence[dict]) -> None:
+    """Raise :class:`BatchInterrupted` if SIGINT interrupted the batch of ``summaries``.
+
+    For the experiments, whose tables count faulted rollouts as results: an interrupted
+    rollout is not one, so the experiment ends there instead of tabulating it. The ``batch``
+    command writes its table instead (every plan's status).
+    """
+    n = sum(s.get("status") == INTERRUPTED for s in summaries)
+    if n:
+        raise BatchInterrupted(f"{n} of {len(summaries)} executions interrupted")
+
+
 def _run_serial(items: list[Item], stop: threading.Event, fn=run_item
                 ) -> Iterator[tuple[int, dict]]:
     for item in items:

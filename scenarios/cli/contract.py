@@ -15,7 +15,10 @@ The codes and the status → code mapping are the executor's (:mod:`executor.sta
 ====  ==================================================================================
 
 SIGINT during a ``batch`` brakes the running executions (status ``interrupted``), writes the
-table and exits 1; elsewhere it ends the command with exit status 1 and ``interrupted`` on stderr.
+table and exits 1, with every backend; ``tune`` fails the interrupted trials, writes its report
+of the trials so far and exits 1; elsewhere (the other experiments' executions included:
+:class:`scenarios.batch.runner.BatchInterrupted`) it ends the command with exit status 1 and
+``interrupted`` on stderr.
 
 Experiments (``msa-table``, ``reps``, ``tune``) count their faulted rollouts in their tables: a
 fault there is a result, so they exit 0 once the outputs are written.

@@ -41,7 +41,7 @@ from matplotlib.figure import Figure
 
 from executor.settings import ExecutorSettings
 from model import WritheProMP, diversity, mean_squared_acceleration
-from scenarios.batch.runner import run_batch
+from scenarios.batch.runner import raise_if_interrupted, run_batch
 from scenarios.errors import ScenarioInputError
 from scenarios.experiments.effects import ModeSpec, effect_rows, mode_specs
 from scenarios.experiments.outputs import markdown_table, write_json
@@ -100,6 +100,7 @@ def executed_table(planned: dict[str, dict], k: int, seed: int, jobs: int, backe
                 settings, seed=int(child.generate_state(1, dtype=np.uint32)[0])))
     summaries = run_batch(plans, per_plan, jobs=jobs, backend=backend, progress=progress,
                           spawn_seeds=False, desc="msa-table")
+    raise_if_interrupted(summaries)
     return {lab: summaries[j * k:(j + 1) * k] for j, lab in enumerate(labels)}
 
 

@@ -16,7 +16,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from executor.settings import ExecutorSettings
-from scenarios.batch.runner import run_batch
+from scenarios.batch.runner import raise_if_interrupted, run_batch
 from scenarios.pipeline.plans import plan_from_samples
 
 
@@ -66,6 +66,7 @@ def execute_trajectories(times: np.ndarray, positions: np.ndarray, seeds: Sequen
     per_plan = [dataclasses.replace(settings, seed=int(s)) for s in seeds]
     summaries = run_batch(plans, per_plan, jobs=jobs, backend=backend, progress=progress,
                           spawn_seeds=False, keep_track=True, desc=desc)
+    raise_if_interrupted(summaries)
     pos = np.repeat(positions[:, :1], positions.shape[1], axis=1)
     acc = np.zeros_like(positions)
     for i, s in enumerate(summaries):

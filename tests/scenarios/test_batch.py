@@ -205,3 +205,12 @@ def test_kept_tracks_are_the_executed_motion_on_the_plans_times(plans):
     # Without keep_track nothing changes in the summaries.
     plain = run_batch([ok], SETTINGS, backend="serial", progress=False)
     assert "track" not in plain[0]
+
+
+def test_an_interrupted_summary_raises_batch_interrupted():
+    from scenarios.batch.runner import BatchInterrupted, raise_if_interrupted
+
+    raise_if_interrupted([{"status": "ok"}, {"status": "collision"}])  # faults are results
+    with pytest.raises(BatchInterrupted, match="1 of 2 executions interrupted"):
+        raise_if_interrupted([{"status": "ok"}, {"status": "interrupted"}])
+    assert issubclass(BatchInterrupted, KeyboardInterrupt)  # the commands' SIGINT path

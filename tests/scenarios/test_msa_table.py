@@ -121,3 +121,29 @@ def test_executed_rows_do_not_depend_on_the_number_of_jobs():
     # Each plan has its own seed: the noise differs between rollouts.
     seeds = [s["seed"] for runs in one.values() for s in runs]
     assert len(set(seeds)) == len(seeds)
+
+
+def test_an_interrupted_execution_ends_the_command_as_interrupted(tmp_path, monkeypatch,
+                                                                   capsys):
+    """run_batch after SIGINT: the braked runs say ``interrupted``; the table is not written
+    with them as results, and the command exits 1 (scenarios.cli.contract)."""
+    import importlib
+
+    from scenarios.batch.runner import BatchInterrupted, run_batch
+    from scenarios.cli.app import main
+
+    def interrupted_batch(plans, settings, **kwargs):
+        # The first plan executed; SIGINT braked the second, and the rest never started.
+        first = run_batch(plans[:1], settings[:1], **kwargs)
+        return first + [{**first[0], "status": "interrupted"}] * (len(plans) - 1)
+
+    module = importlib.import_module("scenarios.experiments.msa_table")  # not the function
+    monkeypatch.setattr(module, "run_batch", interrupted_batch)
+    with pytest.raises(BatchInterrupted, match="interrupted"):
+        msa_table("table-touch", samples=20, execute_k=1, seed=0, betas=(), progress=False)
+    out = tmp_path / "msa"
+    code = main(["msa-table", "--scenario", "table-touch", "--samples", "20", "--execute", "1",
+                 "--betas", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 1 and "interrupted" in err and "Traceback" not in err
+    assert not (out / "table-touch" / "msa_table.json").exists()
