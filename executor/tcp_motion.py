@@ -6,8 +6,8 @@ computes the same quantities for all rows at once with numpy, for a serial chain
 joints about their local x, y or z axis (the Panda), by the usual forward recursion of the
 rigid-body velocities in the base frame (no gravity: the classical acceleration of the TCP). At
 the size of a log chunk (thousands of rows) a row costs it a fraction of a Pinocchio call from
-Python; both agree to rounding (tests/test_tcp_motion.py). docs/design.md, "Executor: speed of
-the loop", has the measurements.
+Python; both agree to rounding (tests/test_tcp_motion.py). docs/design.md, "Executor:
+reliability and speed, measured", has the measurements.
 """
 
 from __future__ import annotations
