@@ -163,9 +163,10 @@ def _ray_wait(ray: Any, pending: dict[Any, Item], stop: StopFlag | None) -> list
         except KeyboardInterrupt:
             if stop is None:
                 raise
+            if not stop.is_set():  # once: a second interrupt would abandon the braking runs
+                for ref in pending:
+                    ray.cancel(ref)
             stop.set()
-            for ref in pending:
-                ray.cancel(ref)
 
 
 def _import_ray() -> Any:
