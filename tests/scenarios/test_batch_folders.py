@@ -125,8 +125,10 @@ def test_sigint_brakes_the_running_items_and_writes_the_table(tmp_path, backend)
     if backend == "ray":
         pytest.importorskip("ray")
     # Plans long enough (10 s, about 1 s of computing on an idle core) that both running items
-    # are still running half a second after the second one started.
-    plans = _plans(tmp_path / "plans", ["a", "b", "c", "d"], duration=10.0)
+    # are still running half a second after the second one started; Ray starts its second
+    # worker process when the second task is submitted, seconds after the first one: 60 s.
+    duration = 60.0 if backend == "ray" else 10.0
+    plans = _plans(tmp_path / "plans", ["a", "b", "c", "d"], duration=duration)
     out = tmp_path / "batch"
     proc = _batch(plans, out, "--jobs", "2", "--backend", backend, wait=False)
     deadline = time.monotonic() + 120
