@@ -241,8 +241,13 @@ def main(argv: list[str] | None = None) -> dict:
                       "loop_tick_cpu_us": round(pink_tick_cpu_us, 2)},
         "ours_vs_pink_real_time_factor_ratio": round(vs_pink, 3),
         "ours_vs_pink_real_time_factor_ratio_cpu": round(pink_tick_cpu_us / tick_cpu_us, 3),
+        # The realistic plant is the command line's default (the headline figures above are
+        # the ideal plant's): its own real-time factor and tick against the bare step.
         "panda_plant": {"status": pandas[0]["status"],
+                        "real_time_factor": round(float(np.median(
+                            [r["real_time_factor"] for r in pandas])), 3),
                         "loop_tick_us": round(panda_tick_us, 2),
+                        "tick_vs_sim_step_ratio": round(panda_tick_us / baseline_us, 3),
                         "loop_tick_cpu_us": round(panda_tick_cpu_us, 2),
                         "tracking_rms_mm": round(pandas[0]["tracking_rms_mm"], 4)},
         "panda_vs_ideal_tick_ratio": round(panda_ratio, 3),
