@@ -55,7 +55,9 @@ import pinocchio as pin
 import qpsolvers
 
 from controllers.panda import PandaModel
+from executor.brake import BRAKE_FRACTION
 from executor.disturbance import AccelerationObserver
+from executor.errors import SettingsError
 
 _array = np.array
 _rnea = pin.rnea
@@ -64,6 +66,9 @@ _rnea = pin.rnea
 #: true one (up to 1.25 % measured with 1-3 mrad of encoder noise and the command held at its
 #: bound; docs/design.md, "Executor: brake").
 COMMAND_MARGIN = 0.02
+#: Half of what the planned stop (:data:`executor.brake.BRAKE_FRACTION` of the limits) leaves
+#: under the kept ones: the acceleration box while braking is that much above the stop's.
+BRAKE_HEADROOM = 0.5 * (1.0 - COMMAND_MARGIN - BRAKE_FRACTION)
 
 
 class JointTorqueControl:
@@ -85,11 +90,20 @@ class JointTorqueControl:
     observer : AccelerationObserver, optional
         Disturbance compensation outside the clip (the torque is ``RNEA(q, dq, u + z)``);
         None: none.
+    acceleration_margin : float
+        What the acceleration box is narrowed by on every joint (rad/s^2), >= 0: the bound of
+        the observer's noise that passes outside the clip
+        (:func:`executor.noise_margin.noise_margins`); 0 (no noise): none.
+    jerk_margin : float
+        The same for the jerk box (rad/s^3), >= 0.
 
     Attributes
     ----------
     a_max : list of float
-        The acceleration bound of the commands (rad/s^2): ``1 - COMMAND_MARGIN`` of the limit.
+        The acceleration bound of the commands (rad/s^2): ``1 - COMMAND_MARGIN`` of the limit,
+        less ``acceleration_margin``.
+    acceleration_margin, jerk_margin : float
+        The margins the boxes were narrowed by (rad/s^2, rad/s^3).
     u : list of float
         The last commanded acceleration (rad/s^2), within the limits.
     sent : list of float
@@ -102,29 +116,61 @@ class JointTorqueControl:
 
     def __init__(self, robot: PandaModel, kp: float, kd: float, dt: float,
                  friction=None, tau_rate_max: float | None = None,
-                 observer: AccelerationObserver | None = None) -> None:
+                 observer: AccelerationObserver | None = None,
+                 acceleration_margin: float = 0.0, jerk_margin: float = 0.0) -> None:
         lim = robot.limits
         self.friction, self.observer = friction, observer
         self._dtau = None if tau_rate_max is None else (1.0 - COMMAND_MARGIN) * tau_rate_max * dt
         self.model, self.data = robot.model, robot.data
         self.kp, self.kd, self.dt = float(kp), float(kd), float(dt)
         keep = 1.0 - COMMAND_MARGIN
-        self.a_max = (keep * lim.a_max).tolist()
+        a_box, j_box = keep * lim.a_max, keep * lim.j_max
+        if acceleration_margin != 0.0 or jerk_margin != 0.0:
+            # Without noise the boxes are exactly the kept limits (bit for bit).
+            a_box, j_box = a_box - float(acceleration_margin), j_box - float(jerk_margin)
+            if not (acceleration_margin >= 0 and jerk_margin >= 0 and np.all(a_box > 0)
+                    and np.all(j_box > 0)):
+                raise SettingsError(
+                    f"the margins {acceleration_margin} rad/s^2 and {jerk_margin} rad/s^3 must "
+                    f"be >= 0 and leave every joint's box open (kept limits "
+                    f"{(keep * lim.a_max).tolist()} rad/s^2, {(keep * lim.j_max).tolist()} "
+                    "rad/s^3)")
+        self.acceleration_margin, self.jerk_margin = float(acceleration_margin), float(jerk_margin)
+        self.a_max = a_box.tolist()
         self.tau_max = lim.tau_max.tolist()
         self._tau_max = lim.tau_max.copy()
-        self._a, self._jdt = keep * lim.a_max, keep * lim.j_max * dt
+        self._a, self._jdt = a_box, j_box * dt
         self._v = keep * lim.v_max
         self.n_torque_limited = 0
         v_max = keep * lim.v_max
         # Per joint: (a, j dt, speed beyond which the velocity bound can bind, v / dt) of the
         # kept limits, as Python floats (1 kHz loop).
-        self._joints = list(zip(self.a_max, (keep * lim.j_max * dt).tolist(),
+        self._joints = list(zip(self.a_max, (j_box * dt).tolist(),
                                 (v_max - 2.0 * lim.a_max * dt).tolist(), (v_max / dt).tolist(),
                                 strict=True))
+        self._limits_a, self._track = lim.a_max, (self.a_max, self._a, self._joints)
         self.reset()
 
+    def braking(self, fraction: float) -> None:
+        """Narrow the acceleration box for a stop planned at ``fraction`` of the limits.
+
+        The box becomes ``min(a_box, (fraction + BRAKE_HEADROOM) a_max)`` per joint: of the
+        headroom the planned stop leaves under the kept limits, half goes to the feedback that
+        tracks it and half to the observer's residual ``z - w``, which passes outside the clip
+        and grows while braking (the friction changes with the falling velocity faster than the
+        observer follows; docs/design.md, "Executor: gains for the realistic plant"). A stop
+        planned at the full limits (``fraction`` 1: a position limit is near) keeps the box.
+        Undone by :meth:`reset`.
+        """
+        a_box = np.minimum(self._track[1], (fraction + BRAKE_HEADROOM) * self._limits_a)
+        self.a_max, self._a = a_box.tolist(), a_box
+        self._joints = [(a, *rest[1:]) for a, rest in zip(self.a_max, self._track[2],
+                                                           strict=True)]
+
     def reset(self, u: Sequence[float] | None = None) -> None:
-        """Set the previous command (rad/s^2; default 0) and zero :attr:`n_limited`."""
+        """Set the previous command (rad/s^2; default 0), zero :attr:`n_limited` and restore
+        the tracking box (after :meth:`braking`)."""
+        self.a_max, self._a, self._joints = self._track
         self.u = [0.0] * len(self.a_max) if u is None else [float(x) for x in u]
         self.sent = self.u
         self.n_limited = self.n_torque_limited = 0
@@ -244,4 +290,4 @@ class JointTorqueControl:
         return np.linalg.solve(M, np.clip(M @ u + h, t_lo, t_hi) - h).tolist()
 
 
-__all__ = ["COMMAND_MARGIN", "JointTorqueControl"]
+__all__ = ["BRAKE_HEADROOM", "COMMAND_MARGIN", "JointTorqueControl"]

@@ -44,6 +44,7 @@ from executor.errors import ShapingError, SimulationError
 from executor.faults import CollisionGuard, Fault, Watchdog, as_fault
 from executor.interrupt import Interrupt
 from executor.joint_control import JointTorqueControl
+from executor.noise_margin import noise_margins
 from executor.plant import Plant
 from executor.plants import controller_friction, controller_observer, controller_rate_limit
 from executor.prepare import HOLD_S, RunSetup
@@ -151,10 +152,15 @@ class ControlLoop:
         self.controller, self.shaper, self.recorder = controller, shaper, recorder
         self.settings, self.interrupt, self.parts = settings, interrupt, parts
         self.dt = dt = setup.reference.dt
+        observer = controller_observer(settings, robot, dt)
+        # The observer's noise passes outside the clip: the box is narrowed by its bound
+        # (0 without noise or without an observer; docs/design.md, "With encoder noise").
+        margins = (0.0, 0.0) if observer is None else noise_margins(
+            settings.measurement_noise_std, getattr(estimator, "gain", None),
+            observer.time_constant, dt)
         self.joints = JointTorqueControl(robot, settings.kp, settings.kd, dt,
                                          controller_friction(settings),
-                                         controller_rate_limit(settings),
-                                         controller_observer(settings, robot, dt))
+                                         controller_rate_limit(settings), observer, *margins)
         self.brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, dt)
         self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
         self._model, self._data, self._tcp = robot.model, robot.data, robot.tcp_frame_id
@@ -324,6 +330,7 @@ class ControlLoop:
         """Abandon the Cartesian chain: brake from the known state and the last command."""
         self.fault, state.fault, state.phase = fault, fault, STOP
         self.brake.start(state.q, state.dq, state.u)
+        self.joints.braking(self.brake.fraction)
 
     def close(self, state: TickState | None) -> None:
         """Complete the record (also after a crash, so that its partial log is consistent) and

@@ -1,0 +1,112 @@
+"""How far the observer's noise can push the arm past its command: the margin of the clip.
+
+With encoder noise the disturbance observer (:mod:`executor.disturbance`) estimates the
+deficit from the Kalman filter's velocity (:mod:`executor.sensing`), and the filter's velocity
+moves by ``k_dq r_k`` on every tick beyond the acceleration it predicted (``r_k`` its
+innovation). The observer reads that as a deficit: on an arm that does exactly what is sent,
+
+``w~_k = c_{k-1-D} - (dq^_k - dq^_{k-1}) / dt = -k_dq r_k / dt``    (plus the true deficit)
+
+and its low-pass ``z`` carries a noise ``z - w`` that the torque sends to the arm *outside* the
+acceleration clip. Per joint, with the estimation error ``e = x^ - x`` after the update, the
+noise-driven part is the linear system driven by the encoder noise ``n_k ~ N(0, sigma^2)``::
+
+    r_k = n_k - H F e_{k-1}
+    e_k = F e_{k-1} + K r_k
+    z_k = (1 - beta) z_{k-1} - beta k_dq / dt r_k          beta = dt / (T + dt)
+
+i.e. ``s_k = A s_{k-1} + b n_k`` on ``s = [e_q, e_dq, z]``, whose stationary covariance solves
+the discrete Lyapunov equation ``S = A S A^T + sigma^2 b b^T``. :func:`observer_noise_std`
+gives ``sqrt(S_zz)`` (rad/s^2) and the std of the per-tick change ``z_k - z_{k-1}``; the joint
+control narrows its acceleration box by :data:`MARGIN_SIGMAS` times the first
+(docs/design.md, "Executor: gains for the realistic plant", "With encoder noise"). Without
+noise both are exactly 0: the box, and every noise-free run, are unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import scipy.linalg
+
+from executor.errors import SettingsError
+
+#: Multiple ``k`` of the noise stds the acceleration and jerk boxes are narrowed by. Bounded
+#: above by the brake: the boxes must keep the planned stop's 0.8 of the limits
+#: (:data:`executor.brake.BRAKE_FRACTION`) within reach on every joint at the largest noise of
+#: the tests, 3 mrad (std of ``z`` 0.395 rad/s^2; joint 2 kept at 7.35 rad/s^2: k <= 3.4). At
+#: 3 a Gaussian exceeds k std with probability 1.35e-3 on the side the command is cut at, and
+#: only the ticks the command sits at its bound count; measured, docs/design.md.
+MARGIN_SIGMAS = 3.0
+
+
+def observer_noise_std(noise_std: float, gain: tuple[float, float], time_constant: float,
+                       dt: float) -> tuple[float, float]:
+    """Stationary std of the observer's output on pure encoder noise (module docstring).
+
+    Parameters
+    ----------
+    noise_std : float
+        Encoder noise ``sigma`` (rad), >= 0.
+    gain : tuple of float
+        The Kalman filter's ``(k_q, k_dq)`` (1, 1/s).
+    time_constant : float
+        The observer's ``T`` (s), >= 0.
+    dt : float
+        Control period (s), > 0.
+
+    Returns
+    -------
+    tuple of float
+        ``(std of z, std of z_k - z_{k-1})`` in rad/s^2; ``(0, 0)`` for ``noise_std == 0``.
+
+    Raises
+    ------
+    SettingsError
+        On a negative noise or time constant, a non-positive period, or gains for which the
+        filter's error dynamics are not stable (no stationary covariance).
+    """
+    if not (noise_std >= 0 and time_constant >= 0 and dt > 0):
+        raise SettingsError(f"need noise_std >= 0, time_constant >= 0 and dt > 0, got "
+                            f"{noise_std}, {time_constant}, {dt}")
+    if noise_std == 0:
+        return 0.0, 0.0
+    kq, kv = (float(g) for g in gain)
+    beta = dt / (time_constant + dt)
+    F = np.array([[1.0, dt], [0.0, 1.0]])
+    K = np.array([[kq], [kv]])
+    HF = F[:1, :]                                   # H F, H = [1, 0]
+    g = beta * kv / dt
+    A = np.zeros((3, 3))
+    A[:2, :2] = F - K @ HF
+    A[2, :2] = g * HF[0]
+    A[2, 2] = 1.0 - beta
+    b = np.array([kq, kv, -g])
+    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
+        raise SettingsError(f"the filter's gains {gain} leave its error dynamics unstable")
+    S = scipy.linalg.solve_discrete_lyapunov(A, noise_std**2 * np.outer(b, b))
+    # z_k - z_{k-1} = (A - I)[2] s_{k-1} + b[2] n_k
+    d = A[2] - np.array([0.0, 0.0, 1.0])
+    rate_var = d @ S @ d + (noise_std * b[2]) ** 2
+    return math.sqrt(S[2, 2]), math.sqrt(rate_var)
+
+
+def noise_margins(noise_std: float, gain: tuple[float, float] | None, time_constant: float,
+                  dt: float, sigmas: float = MARGIN_SIGMAS) -> tuple[float, float]:
+    """What the acceleration and jerk boxes are narrowed by: ``sigmas`` times the stds of
+    :func:`observer_noise_std`, the change per tick over ``dt`` for the jerk.
+
+    Returns
+    -------
+    tuple of float
+        ``(acceleration margin (rad/s^2), jerk margin (rad/s^3))``; ``(0, 0)`` without noise
+        (``noise_std`` 0 or ``gain`` None: ideal sensing).
+    """
+    if noise_std == 0 or gain is None:
+        return 0.0, 0.0
+    std, rate_std = observer_noise_std(noise_std, gain, time_constant, dt)
+    return sigmas * std, sigmas * rate_std / dt
+
+
+__all__ = ["MARGIN_SIGMAS", "noise_margins", "observer_noise_std"]

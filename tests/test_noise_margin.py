@@ -1,0 +1,140 @@
+"""The margin for the observer's noise: its closed form against a simulation of the filters,
+and the command boxes it narrows (exactly today's without noise)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from executor.brake import BRAKE_FRACTION
+from executor.disturbance import OBSERVER_TIME_CONSTANT_S, AccelerationObserver
+from executor.errors import SettingsError
+from executor.joint_control import BRAKE_HEADROOM, COMMAND_MARGIN, JointTorqueControl
+from executor.noise_margin import MARGIN_SIGMAS, noise_margins, observer_noise_std
+from executor.sensing import EncoderKalmanFilter, kalman_gain
+
+DT = 1e-3
+
+
+def _observer_on_pure_noise(sigma: float, n: int, joints: int = 24, seed: int = 0
+                            ) -> np.ndarray:
+    """``z`` (ticks x joints) of the real estimator and observer on joints held still, nothing
+    commanded (the arm does exactly what is sent, so every deficit the observer sees is noise);
+    the joints are independent copies of one joint."""
+    est = EncoderKalmanFilter(sigma, 2.0, DT, np.random.default_rng(seed), n_joints=joints)
+    obs = AccelerationObserver(DT, [1e9] * joints, OBSERVER_TIME_CONSTANT_S, delay_periods=1)
+    rest, inertia = [0.0] * joints, np.eye(joints)
+    _, dq = est.reset(rest, rest)
+    z = np.empty((n, joints))
+    for k in range(n):
+        z[k] = obs.update(dq, inertia)
+        obs.sent(rest)
+        _, dq = est.observe(rest, rest, rest)
+    return z
+
+
+@pytest.mark.parametrize("sigma", [1e-4, 3e-3])
+def test_the_closed_form_std_is_the_simulated_one(sigma):
+    """Lyapunov solution against the estimator's and the observer's own code (not the linear
+    model the closed form is built on): 24 joints x 5000 ticks, the first 1000 dropped (the
+    filter starts at rest, the observer at 0)."""
+    z = _observer_on_pure_noise(sigma, 6000)[1000:]
+    std, rate_std = observer_noise_std(sigma, kalman_gain(sigma, 2.0, DT),
+                                       OBSERVER_TIME_CONSTANT_S, DT)
+    assert np.std(z) == pytest.approx(std, rel=0.03)
+    assert np.std(np.diff(z, axis=0)) == pytest.approx(rate_std, rel=0.02)
+    assert abs(np.mean(z)) < 0.05 * std
+    # Not a trivial zero: the noise the margin is for is tenths of a rad/s^2.
+    assert 0.1 < std < 1.0
+
+
+def test_the_std_grows_with_a_faster_observer():
+    """The observer is a low-pass of the filter's innovation: a shorter T passes more of it.
+    T = 0: ``z_k = -k_dq r_k / dt``, the innovation's variance summed from its impulse
+    response to the noise (``r_k = n_k - H F e_{k-1}``, ``e_k = (F - K H F) e_{k-1} + K n_k``);
+    below the filter's own ``P00 + sigma^2``, which counts an unknown acceleration that a
+    joint held still does not have."""
+    sigma = 1e-3
+    gain = kalman_gain(sigma, 2.0, DT)
+    stds = [observer_noise_std(sigma, gain, t, DT)[0] for t in (0.03, 0.01, 0.002)]
+    assert stds[0] < stds[1] < stds[2]
+    F, K = np.array([[1.0, DT], [0.0, 1.0]]), np.array(gain)
+    closed = F - np.outer(K, F[0])
+    h, e = [1.0], K.copy()
+    for _ in range(20_000):
+        h.append(-F[0] @ e)
+        e = closed @ e
+    innovation_std = sigma * np.sqrt(np.sum(np.square(h)))
+    assert observer_noise_std(sigma, gain, 0.0, DT)[0] == pytest.approx(
+        gain[1] * innovation_std / DT, rel=1e-9)
+    assert innovation_std**2 < sigma**2 / (1.0 - gain[0])  # k_q = P00 / (P00 + sigma^2)
+
+
+def test_no_noise_no_margin_and_bad_input_is_refused():
+    gain = kalman_gain(1e-3, 2.0, DT)
+    assert noise_margins(0.0, gain, 0.01, DT) == (0.0, 0.0)
+    assert noise_margins(1e-3, None, 0.01, DT) == (0.0, 0.0)
+    std, rate_std = observer_noise_std(1e-3, gain, 0.01, DT)
+    assert noise_margins(1e-3, gain, 0.01, DT) == (MARGIN_SIGMAS * std,
+                                                   MARGIN_SIGMAS * rate_std / DT)
+    for args in ((-1e-3, gain, 0.01, DT), (1e-3, gain, -0.01, DT), (1e-3, gain, 0.01, 0.0),
+                 (1e-3, (1.5, 0.0), 0.01, DT)):
+        with pytest.raises(SettingsError):
+            observer_noise_std(*args)
+
+
+def _commands(control, n=400, seed=0):
+    """Commands of ``control`` asked for wild accelerations at random states."""
+    rng = np.random.default_rng(seed)
+    q = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
+    out = []
+    for _ in range(n):
+        q_ref = q + rng.normal(0.0, 0.05, 7)
+        u, *_ = control.command(q.tolist(), [0.0] * 7, q_ref.tolist(),
+                                rng.normal(0, 0.2, 7).tolist(), rng.normal(0, 0.2, 7).tolist())
+        out.append(u)
+    return np.array(out)
+
+
+def test_the_margins_narrow_the_acceleration_and_jerk_boxes(robot):
+    lim, keep = robot.limits, 1.0 - COMMAND_MARGIN
+    margins = (1.5, 900.0)
+    u = _commands(JointTorqueControl(robot, 2500.0, 100.0, DT, acceleration_margin=margins[0],
+                                     jerk_margin=margins[1]))
+    a_box, j_box = keep * lim.a_max - margins[0], keep * lim.j_max - margins[1]
+    assert np.all(np.abs(u) <= a_box * (1 + 1e-12))
+    assert np.all(np.abs(np.diff(u, axis=0)) <= j_box * DT * (1 + 1e-9))
+    assert np.isclose(np.abs(u), a_box).any()  # the narrowed box was reached, not only kept
+    plain = _commands(JointTorqueControl(robot, 2500.0, 100.0, DT))
+    assert np.abs(plain).max(axis=0) == pytest.approx(keep * lim.a_max)
+    # Zero margins are the plain control, bit for bit.
+    zero = _commands(JointTorqueControl(robot, 2500.0, 100.0, DT, acceleration_margin=0.0,
+                                        jerk_margin=0.0))
+    assert np.array_equal(zero, plain)
+
+
+@pytest.mark.parametrize("margins", [(-0.1, 0.0), (0.0, -1.0), (7.4, 0.0), (0.0, 3700.0)])
+def test_margins_that_close_a_box_are_refused(robot, margins):
+    with pytest.raises(SettingsError):
+        JointTorqueControl(robot, 2500.0, 100.0, DT, acceleration_margin=margins[0],
+                           jerk_margin=margins[1])
+
+
+@pytest.mark.parametrize("margin", [0.0, 1.2])
+def test_braking_narrows_the_box_to_the_stop_plus_half_its_headroom(robot, margin):
+    """While braking the box is ``min(kept - margin, (fraction + BRAKE_HEADROOM) a_max)``; a
+    stop at the full limits keeps the tracking box; :meth:`reset` restores it."""
+    lim, keep = robot.limits, 1.0 - COMMAND_MARGIN
+    control = JointTorqueControl(robot, 2500.0, 100.0, DT, acceleration_margin=margin)
+    tracking = keep * lim.a_max - margin
+    assert BRAKE_HEADROOM == pytest.approx(0.5 * (keep - BRAKE_FRACTION))
+    control.braking(BRAKE_FRACTION)
+    box = np.minimum(tracking, (BRAKE_FRACTION + BRAKE_HEADROOM) * lim.a_max)
+    u = _commands(control)
+    assert np.all(np.abs(u) <= box * (1 + 1e-12))
+    np.testing.assert_allclose(np.abs(u).max(axis=0), box, rtol=1e-12)
+    control.braking(1.0)
+    np.testing.assert_allclose(np.abs(_commands(control)).max(axis=0), tracking, rtol=1e-12)
+    control.braking(BRAKE_FRACTION)
+    control.reset()
+    np.testing.assert_allclose(np.abs(_commands(control)).max(axis=0), tracking, rtol=1e-12)
