@@ -122,6 +122,7 @@ class JointTorqueControl:
         self.friction, self.observer = friction, observer
         self._dtau = None if tau_rate_max is None else (1.0 - COMMAND_MARGIN) * tau_rate_max * dt
         self.model, self.data = robot.model, robot.data
+        self._lower = np.tril_indices(robot.model.nv, -1)
         self.kp, self.kd, self.dt = float(kp), float(kd), float(dt)
         keep = 1.0 - COMMAND_MARGIN
         a_box, j_box = keep * lim.a_max, keep * lim.j_max
@@ -224,7 +225,8 @@ class JointTorqueControl:
         previous, self.u = self.u, u
         q_arr, dq_arr = _array(q), _array(dq)
         ff = None if self.friction is None else self.friction.torque(dq_next)
-        z = self._estimate(q_arr, dq)
+        M = None if self.observer is None else self._inertia(q_arr)
+        z = None if M is None else self.observer.update(dq, M)
         c = u if z is None else [a + b for a, b in zip(u, z, strict=True)]
         tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
         tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
@@ -233,7 +235,7 @@ class JointTorqueControl:
                for x, lo, hi in zip(tau_cmd, t_lo, t_hi, strict=True)]
         if tau != tau_cmd and all(map(math.isfinite, tau_cmd)):
             u = self.u = self._within_torque(q_arr, dq_arr, np.array(u), np.array(previous),
-                                             0.0 if ff is None else ff, t_lo, t_hi, z)
+                                             0.0 if ff is None else ff, t_lo, t_hi, z, M)
             c = u if z is None else [a + b for a, b in zip(u, z, strict=True)]
             tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
             tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
@@ -249,12 +251,12 @@ class JointTorqueControl:
         self.n_limited += limited
         return u, tau_cmd, tau, limited
 
-    def _estimate(self, q: np.ndarray, dq: Sequence[float]) -> list[float] | None:
-        """The observer's disturbance estimate ``z`` (rad/s^2) at this tick, or None."""
-        if self.observer is None:
-            return None
-        M = pin.crba(self.model, self.data, q)
-        return self.observer.update(dq, np.triu(M) + np.triu(M, 1).T)
+    def _inertia(self, q: np.ndarray) -> np.ndarray:
+        """The model's mass matrix ``M(q)`` (kg m^2), symmetric: crba fills the upper triangle,
+        the lower one is copied from it (index arrays made once: no per-tick masks)."""
+        M = pin.crba(self.model, self.data, q).copy()
+        M[self._lower] = M.T[self._lower]
+        return M
 
     def _torque_box(self) -> tuple[list[float], list[float]]:
         """Bounds of this tick's torque (N m): the limits, within the rate box if any."""
@@ -267,13 +269,14 @@ class JointTorqueControl:
 
     def _within_torque(self, q: np.ndarray, dq: np.ndarray, u: np.ndarray,
                        previous: np.ndarray, ff: np.ndarray | float, t_lo: Sequence[float],
-                       t_hi: Sequence[float], z: Sequence[float] | None = None) -> list[float]:
+                       t_hi: Sequence[float], z: Sequence[float] | None = None,
+                       M: np.ndarray | None = None) -> list[float]:
         """The acceleration nearest ``u`` in the command box whose torque (feedforward ``ff``
         and the compensation ``M z`` included) is within ``[t_lo, t_hi]``."""
         model, data = self.model, self.data
         t_lo, t_hi = np.asarray(t_lo), np.asarray(t_hi)
-        M = pin.crba(model, data, q)
-        M = np.triu(M) + np.triu(M, 1).T  # crba fills the upper triangle
+        if M is None:  # the observer's, at this q, if it ran
+            M = self._inertia(q)
         h = pin.nonLinearEffects(model, data, q, dq) + ff
         if z is not None:
             h = h + M @ np.asarray(z)

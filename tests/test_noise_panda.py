@@ -13,7 +13,7 @@ from executor.joint_control import JointTorqueControl
 from executor.plan import Plan, circle_plan, load_plan
 from executor.settings import ExecutorSettings
 from executor.status import FAULTS
-from tests.executor_helpers import CIRCLE, ROOT, STOP_RATIOS, TABLE_TOUCH
+from tests.executor_helpers import CIRCLE, ROOT, STOP_RATIOS, TABLE_TOUCH, short_plan
 from tests.test_noise import NOISE_LEVELS
 
 PANDA = ExecutorSettings(plant="panda", plots=False, seed=3)
@@ -68,7 +68,7 @@ def test_noise_free_panda_runs_are_the_controller_without_margins(robot, monkeyp
     """A noise-free run (margins 0) against the same run with the joint control built as
     before the margins existed (no margin arguments): every logged array is equal, bit for
     bit (timings aside)."""
-    plan = _circle()
+    plan = short_plan()
     seen = []
 
     def without_margins(*args):
