@@ -18,9 +18,10 @@ noise-driven part is the linear system driven by the encoder noise ``n_k ~ N(0, 
 i.e. ``s_k = A s_{k-1} + b n_k`` on ``s = [e_q, e_dq, z]``, whose stationary covariance solves
 the discrete Lyapunov equation ``S = A S A^T + sigma^2 b b^T``. :func:`observer_noise_std`
 gives ``sqrt(S_zz)`` (rad/s^2) and the std of the per-tick change ``z_k - z_{k-1}``; the joint
-control narrows its acceleration box by :data:`MARGIN_SIGMAS` times the first
-(docs/design.md, "Executor: gains for the realistic plant", "With encoder noise"). Without
-noise both are exactly 0: the box, and every noise-free run, are unchanged.
+control narrows its acceleration box by :data:`MARGIN_SIGMAS` times the first and its jerk box
+by as many times the second over ``dt`` (:func:`noise_margins`; docs/design.md, "Executor:
+gains for the realistic plant", "With encoder noise"). Without noise both are exactly 0: the
+boxes, and every noise-free run, are unchanged.
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import scipy.linalg
 
 from executor.errors import SettingsError
 
@@ -85,11 +85,25 @@ def observer_noise_std(noise_std: float, gain: tuple[float, float], time_constan
     b = np.array([kq, kv, -g])
     if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
         raise SettingsError(f"the filter's gains {gain} leave its error dynamics unstable")
-    S = scipy.linalg.solve_discrete_lyapunov(A, noise_std**2 * np.outer(b, b))
+    S = _stationary_covariance(A, noise_std**2 * np.outer(b, b))
     # z_k - z_{k-1} = (A - I)[2] s_{k-1} + b[2] n_k
     d = A[2] - np.array([0.0, 0.0, 1.0])
     rate_var = d @ S @ d + (noise_std * b[2]) ** 2
     return math.sqrt(S[2, 2]), math.sqrt(rate_var)
+
+
+def _stationary_covariance(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """``S = sum_k A^k Q A^kT``, the solution of ``S = A S A^T + Q`` for a stable ``A``, by
+    doubling (``S <- S + A S A^T``, ``A <- A^2``): no linear solve, which the states' scales
+    (rad, rad/s, rad/s^2 over a 1 ms period) leave ill-conditioned."""
+    S, P = Q.copy(), A.copy()
+    for _ in range(64):
+        step = P @ S @ P.T
+        S = S + step
+        P = P @ P
+        if not np.any(np.abs(step) > 1e-16 * np.abs(S)):
+            break
+    return 0.5 * (S + S.T)
 
 
 def noise_margins(noise_std: float, gain: tuple[float, float] | None, time_constant: float,

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import executor.loop as loop_module
+from executor.errors import SettingsError
 from executor.execution import execute
 from executor.joint_control import JointTorqueControl
 from executor.plan import Plan, circle_plan, load_plan
@@ -83,3 +84,12 @@ def test_noise_free_panda_runs_are_the_controller_without_margins(robot, monkeyp
     for name, array in first.log.arrays.items():
         if name not in timings:
             assert np.array_equal(array, second.log.arrays[name], equal_nan=True), name
+
+
+def test_an_estimator_too_loose_for_the_margins_is_a_typed_error(robot):
+    """An unknown acceleration of 50 rad/s^2 makes the filter fast and the observer's noise
+    (9.7 rad/s^2 at k std) larger than joint 2's box: refused before anything runs."""
+    settings = ExecutorSettings(**{**PANDA.as_dict(), "measurement_noise_std": 1e-4,
+                                   "estimator_accel_std": 50.0})
+    with pytest.raises(SettingsError, match="margins"):
+        execute(short_plan(), settings, robot=robot)
