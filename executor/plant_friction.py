@@ -52,6 +52,12 @@ class GazFriction:
                 for v, a, p, al, o in zip(dq, self._a_list, self._phi_list, self._alpha_list,
                                           self._offset_list, strict=True)]
 
+    def per_joint(self) -> tuple[list[float], list[float], list[float], list[float]]:
+        """``(A, phi, alpha, offset)`` as lists of Python floats, offset ``A / (1 + exp(-alpha
+        phi))`` (N m): the constants of :meth:`torque_list`, for a loop that fuses the law."""
+        return (list(self._a_list), list(self._phi_list), list(self._alpha_list),
+                list(self._offset_list))
+
     def describe(self) -> dict:
         """The law's parameters, JSON-friendly."""
         return {"law": "Gaz et al. RA-L 2019", "A_nm": self.a.tolist(),

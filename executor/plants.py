@@ -26,6 +26,7 @@ from controllers.panda import PandaModel, panda_urdf_path
 from executor.disturbance import DISTURBANCE_FRACTION, AccelerationObserver
 from executor.plant import Plant
 from executor.plant_friction import GazFriction
+from executor.plant_fused import FusedPandaPlant
 from executor.plant_inertials import SCALED_LINKS, load_payload, plant_urdf
 from executor.plant_panda import DELAY_PERIODS, TAU_RATE_MAX, PandaPlant
 from executor.sim import PandaSim
@@ -52,7 +53,11 @@ def mismatch_factors(scale: float, seed: int) -> tuple[dict[str, float], list[fl
     return dict(zip(SCALED_LINKS, links.tolist(), strict=True)), joints.tolist()
 
 
-def _panda(settings: ExecutorSettings, robot: PandaModel) -> Plant:
+def panda_plant(settings: ExecutorSettings, robot: PandaModel,
+                cls: type[PandaPlant] = FusedPandaPlant) -> PandaPlant:
+    """The ``panda`` preset for a run: the step of ``cls``, by default the fused fast path
+    (:class:`executor.plant_fused.FusedPandaPlant`); :class:`~executor.plant_panda.PandaPlant`
+    is the plain implementation it is tested bit-identical to."""
     payload = load_payload(settings.payload_mass_kg, settings.payload_com_m)
     mass_scale, friction_scale = (mismatch_factors(settings.mismatch, settings.seed)
                                   if settings.mismatch > 0 else ({}, [1.0] * 7))
@@ -62,9 +67,9 @@ def _panda(settings: ExecutorSettings, robot: PandaModel) -> Plant:
                   "payload_known": settings.payload_known, "mismatch": settings.mismatch,
                   "mismatch_mass_factors": mass_scale, "mismatch_friction_factors":
                   friction_scale}
-    return PandaPlant(urdf, robot.joint_names, robot.limits.tau_max, settings.rate_hz,
-                      settings.gui, settings.scene, friction=GazFriction(friction_scale),
-                      parameters=parameters)
+    return cls(urdf, robot.joint_names, robot.limits.tau_max, settings.rate_hz,
+               settings.gui, settings.scene, friction=GazFriction(friction_scale),
+               parameters=parameters)
 
 
 #: ``name -> (kp, kd)``: the computed-torque gains a run on the plant takes by default (1/s^2,
@@ -74,7 +79,7 @@ PLANT_GAINS: dict[str, tuple[float, float]] = {"ideal": (900.0, 60.0), "panda": 
 #: ``name -> factory(settings, robot)``: a factory reads what it needs from the run's settings
 #: (rate, GUI, scene, its own parameters) and the controller's model (URDF, joint names).
 PLANTS: dict[str, Callable[[ExecutorSettings, PandaModel], Plant]] = {"ideal": _ideal,
-                                                                       "panda": _panda}
+                                                                       "panda": panda_plant}
 
 
 def make_plant(settings: ExecutorSettings, robot: PandaModel) -> Plant:
@@ -132,4 +137,4 @@ def controller_model(settings: ExecutorSettings, robot: PandaModel | None = None
 
 __all__ = ["MISMATCH_STREAM", "PLANTS", "PLANT_GAINS", "controller_friction", "controller_model",
            "controller_observer", "controller_rate_limit", "make_plant",
-           "mismatch_factors"]
+           "mismatch_factors", "panda_plant"]
