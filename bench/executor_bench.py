@@ -19,10 +19,20 @@ preempting this one do not inflate.
   ``summary.json`` written; no plots);
 - ours on the realistic plant (``plant="panda"``, its preset's gains): the loop tick against
   the ideal plant's (``panda_vs_ideal_tick_ratio``);
-- the split of our tick from one more run whose simulator, controller and shaper are wrapped in
-  timers: simulator, QP (:class:`~controllers.FusedDiffIKController`), ruckig and the rest
-  (joint control, kinematics for the watchdog, recording, estimation, bookkeeping and the
-  record's completion), in µs per tick (means, so that they add up to the wall time).
+- the plant's step alone (``plant_step_us``, CPU time of a step plus readout under the
+  gravity-holding torque, alternating rounds): the ideal plant, the panda plant's plain
+  implementation (:class:`~executor.plant_panda.PandaPlant`) and its fused step
+  (:class:`~executor.plant_fused.FusedPandaPlant`, the preset's);
+- the split of our tick, on each plant, from one more run whose plant, controller, shaper and
+  joint control are wrapped in timers: plant (step and readout), QP
+  (:class:`~controllers.FusedDiffIKController`), ruckig, joint control
+  (:class:`~executor.joint_control.JointTorqueControl`; of it, the disturbance observer's
+  estimate with its mass matrix, and the torque-limit QP of the ticks that need it) and the
+  rest (kinematics for the watchdog, recording, estimation, bookkeeping and the record's
+  completion), in µs of process CPU time per tick (means, so that they add up to the run's
+  CPU time: on the shared machine wall-clock parts mostly measure preemption). Each timed call
+  adds the cost of two ``process_time`` readings (about 2.4 µs each on the shared machine) to
+  its part; the headline ticks come from untimed runs.
 
 Targets: ours >= 1.8 x the pink loop's real-time factor; our tick <= 4.5 x the bare step; a
 real-time factor of at least 12 (a quiet-machine number: ``load_average`` is reported); the
@@ -46,9 +56,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import executor.execution as execution_module  # noqa: E402
+import executor.loop as loop_module  # noqa: E402
 from controllers.diffik_fused import FusedDiffIKController  # noqa: E402
 from controllers.panda import PandaModel  # noqa: E402
 from executor import CartesianShaper, ExecutorSettings, execute, load_plan  # noqa: E402
+from executor.joint_control import JointTorqueControl  # noqa: E402
+from executor.plant_fused import FusedPandaPlant  # noqa: E402
+from executor.plant_panda import PandaPlant  # noqa: E402
+from executor.plants import make_plant, panda_plant  # noqa: E402
 from executor.prepare import cartesian_limits, prepare_run  # noqa: E402
 from executor.sim import PandaSim  # noqa: E402
 
@@ -141,41 +156,91 @@ def _timed(cls: type, name: str, bucket: dict, key: str) -> type:
     original = getattr(cls, name)
 
     def wrapper(self, *args, **kwargs):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         try:
             return original(self, *args, **kwargs)
         finally:
-            bucket[key] += time.perf_counter() - t0
+            bucket[key] += time.process_time() - t0
 
     return type(cls.__name__, (cls,), {name: wrapper})
 
 
+def plant_step_us(robot: PandaModel, rounds: int, n_steps: int = 3000) -> dict:
+    """Median CPU time of a step plus readout (µs) of the ideal plant, the panda plant's plain
+    step and its fused one, holding the arm under gravity, in alternating rounds."""
+    settings = ExecutorSettings(plant="panda")
+    plants = {"ideal": make_plant(ExecutorSettings(plant="ideal"), robot),
+              "panda_plain": panda_plant(settings, robot, PandaPlant),
+              "panda_fused": panda_plant(settings, robot, FusedPandaPlant)}
+    hold = robot.inverse_dynamics(robot.q_neutral, np.zeros(robot.nq),
+                                  np.zeros(robot.nq)).tolist()
+    times: dict[str, list[float]] = {name: [] for name in plants}
+    try:
+        for _ in range(rounds):
+            for name, plant in plants.items():
+                plant.reset(robot.q_neutral)
+                plant.state()
+                t0 = time.process_time()
+                for _ in range(n_steps):
+                    plant.step(hold)
+                    plant.state()
+                times[name].append(1e6 * (time.process_time() - t0) / n_steps)
+    finally:
+        for plant in plants.values():
+            plant.close()
+    med = {name: float(np.median(values)) for name, values in times.items()}
+    return {**{f"{name}_us": round(value, 2) for name, value in med.items()},
+            "fused_vs_plain_ratio": round(med["panda_fused"] / med["panda_plain"], 3),
+            "fused_vs_ideal_ratio": round(med["panda_fused"] / med["ideal"], 3),
+            "plain_vs_ideal_ratio": round(med["panda_plain"] / med["ideal"], 3)}
+
+
+def _timed_method(method, bucket: dict, key: str):
+    def wrapper(*args, **kwargs):
+        t0 = time.process_time()
+        try:
+            return method(*args, **kwargs)
+        finally:
+            bucket[key] += time.process_time() - t0
+
+    return wrapper
+
+
 def tick_split(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
-    """µs per tick in the simulator, the QP, ruckig and the rest, from one timed run."""
-    bucket = {"sim": 0.0, "qp": 0.0, "ruckig": 0.0}
-    sim_cls = _timed(_timed(PandaSim, "step", bucket, "sim"), "state", bucket, "sim")
+    """CPU µs per tick in the plant, the QP, ruckig, the joint control and the rest, from one
+    timed run (the joint control's observer and torque-limit QP are part of its figure)."""
+    keys = ("sim", "qp", "ruckig", "joints", "observer", "torque_qp")
+    bucket = dict.fromkeys(keys, 0.0)
     saved = (execution_module.make_plant, execution_module.FusedDiffIKController,
-             execution_module.CartesianShaper)
+             execution_module.CartesianShaper, loop_module.JointTorqueControl)
 
-    def make_plant(settings, robot):
-        return sim_cls(robot.urdf_path, robot.joint_names, settings.rate_hz, settings.gui,
-                       settings.scene)
+    def timed_plant(settings, robot):
+        plant = saved[0](settings, robot)
+        plant.step = _timed_method(plant.step, bucket, "sim")
+        plant.state = _timed_method(plant.state, bucket, "sim")
+        return plant
 
-    execution_module.make_plant = make_plant
+    execution_module.make_plant = timed_plant
     execution_module.FusedDiffIKController = _timed(FusedDiffIKController, "step", bucket, "qp")
     execution_module.CartesianShaper = _timed(CartesianShaper, "advance", bucket, "ruckig")
+    joints = _timed(JointTorqueControl, "command", bucket, "joints")
+    joints = _timed(joints, "_estimate", bucket, "observer")
+    loop_module.JointTorqueControl = _timed(joints, "_within_torque", bucket, "torque_qp")
     try:
         s = execute(plan, settings, robot=robot).summary
     finally:
         (execution_module.make_plant, execution_module.FusedDiffIKController,
-         execution_module.CartesianShaper) = saved
+         execution_module.CartesianShaper, loop_module.JointTorqueControl) = saved
     n = s["n_ticks"]
     per_tick = {name: 1e6 * value / n for name, value in bucket.items()}
-    total = 1e6 * s["wall_time_s"] / n
+    total = 1e6 * s["cpu_time_s"] / n
+    outer = per_tick["sim"] + per_tick["qp"] + per_tick["ruckig"] + per_tick["joints"]
     return {"sim_step_us": round(per_tick["sim"], 2), "qp_us": round(per_tick["qp"], 2),
             "ruckig_us": round(per_tick["ruckig"], 2),
-            "rest_us": round(total - sum(per_tick.values()), 2),
-            "loop_tick_us": round(total, 2)}
+            "joint_control_us": round(per_tick["joints"], 2),
+            "joint_control_observer_us": round(per_tick["observer"], 2),
+            "joint_control_torque_qp_us": round(per_tick["torque_qp"], 2),
+            "rest_us": round(total - outer, 2), "loop_tick_cpu_us": round(total, 2)}
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -199,6 +264,8 @@ def main(argv: list[str] | None = None) -> dict:
         written = execute(plan, settings, Path(tmp) / "run", robot=robot).summary
         end_to_end_s = time.perf_counter() - t0
     split = tick_split(plan, settings, robot)
+    panda_split = tick_split(plan, panda_settings, robot)
+    steps = plant_step_us(robot, args.runs)
 
     s = ours[0]
     n = s["n_ticks"]
@@ -252,7 +319,9 @@ def main(argv: list[str] | None = None) -> dict:
                         "tracking_rms_mm": round(pandas[0]["tracking_rms_mm"], 4)},
         "panda_vs_ideal_tick_ratio": round(panda_ratio, 3),
         "panda_vs_ideal_tick_ratio_cpu": round(panda_tick_cpu_us / tick_cpu_us, 3),
+        "plant_step_us": steps,
         "tick_split_us": split,
+        "panda_tick_split_us": panda_split,
         "split_vs_sim_step_ratio": {key.removesuffix("_us"): round(value / baseline_us, 3)
                                     for key, value in split.items()},
         "tracking_rms_mm": round(s["tracking_rms_mm"], 4),

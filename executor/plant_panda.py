@@ -17,6 +17,10 @@ mass scaling) and driven through the actuation of Franka's torque interface:
 :meth:`PandaPlant.step` returns the motor torque after 1-3 (what the interface applied); the
 friction is the arm's own and is reported in :attr:`PandaPlant.friction_last`.
 
+This class is the plain, staged implementation; the ``panda`` preset builds
+:class:`executor.plant_fused.FusedPandaPlant`, the same step fused into one pass over the
+joints and tested bit-identical to this one.
+
 On a real Panda the rate limit applies to the user's torque, gravity being compensated by the
 robot itself; here the controller's torque includes gravity, so the limit acts on the total. At
 rest the two differ only by the gravity torque's own rate, which is small at the speeds planned.

@@ -8,7 +8,8 @@
     :class:`executor.plant_panda.PandaPlant`: the identified Panda (generated URDF with the
     identified inertials, optional payload, ``mismatch``), Gaz et al. joint friction, one
     period of delay, libfranka's torque-rate limit and the torque limits (docs/design.md,
-    "Executor: the realistic plant").
+    "Executor: the realistic plant"); built as :class:`executor.plant_fused.FusedPandaPlant`,
+    its step fused for speed and tested bit-identical.
 
 A plant that differs from the model implements :class:`executor.plant.Plant` and is added to
 :data:`PLANTS`; :func:`make_plant` builds it for a run. :func:`controller_model` gives the
