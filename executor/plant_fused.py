@@ -29,7 +29,7 @@ import pybullet as pb
 
 from executor.errors import SimulationError
 from executor.plant_friction import GazFriction
-from executor.plant_panda import TAU_RATE_MAX, PandaPlant
+from executor.plant_panda import TAU_RATE_MAX, PandaPlant, _runaway
 from executor.sim import PandaSim, SceneBox
 
 _exp, _isfinite = math.exp, math.isfinite
@@ -73,27 +73,33 @@ class FusedPandaPlant(PandaPlant):
         d = self._dtau
         a_gaz, phi, neg_alpha, offset = self._gaz
         acting, friction, net = [], [], []
-        # Comparisons, not min/max (a NaN fails them and stays NaN), in the plain step's order:
-        # rate box, torque limits, then the friction at the true velocity. Not strict: the
-        # command's length is checked above, the rest have the joint count by construction
-        # (strict=True measured at ~1 us of this ~8 us loop).
-        for x, a, v, hi, lo, amp, p, na, o in zip(target, self._acting, dq, hi_lim, lo_lim,
-                                                  a_gaz, phi, neg_alpha, offset, strict=False):
-            top = a + d
-            if x > top:
-                x = top
-            else:
-                bottom = a - d
-                if x < bottom:
-                    x = bottom
-            if x < lo:
-                x = lo
-            elif x > hi:
-                x = hi
-            f = amp / (1.0 + _exp(na * (v + p))) - o
-            acting.append(x)
-            friction.append(f)
-            net.append(x - f)
+        try:
+            # Comparisons, not min/max (a NaN fails them and stays NaN), in the plain step's
+            # order: rate box, torque limits, then the friction at the true velocity. Not
+            # strict: the command's length is checked above, the rest have the joint count by
+            # construction (strict=True measured at ~1 us of this ~8 us loop).
+            for x, a, v, hi, lo, amp, p, na, o in zip(target, self._acting, dq, hi_lim, lo_lim,
+                                                      a_gaz, phi, neg_alpha, offset,
+                                                      strict=False):
+                top = a + d
+                if x > top:
+                    x = top
+                else:
+                    bottom = a - d
+                    if x < bottom:
+                        x = bottom
+                if x < lo:
+                    x = lo
+                elif x > hi:
+                    x = hi
+                f = amp / (1.0 + _exp(na * (v + p))) - o
+                acting.append(x)
+                friction.append(f)
+                net.append(x - f)
+        except OverflowError as exc:  # exp overflows for a runaway arm, as in the plain step
+            # Leave the interface as the plain step does: the new torques acting, no friction.
+            self._acting = _limited(target, self._acting, d, lo_lim, hi_lim)
+            raise SimulationError(_runaway(dq, self.n_steps)) from exc
         self._acting, self.friction_last = acting, friction
         if not _isfinite(sum(net)):
             PandaSim.step(self, net)  # raises (or, for an overflowing sum only, steps)
@@ -103,6 +109,16 @@ class FusedPandaPlant(PandaPlant):
         _step_simulation(physicsClientId=self._cid)
         self.n_steps += 1
         return acting
+
+
+def _limited(target: list[float], acting: list[float], d: float, lo_lim: list[float],
+             hi_lim: list[float]) -> list[float]:
+    """The rate box around ``acting``, then the torque limits (the cold path's full list)."""
+    out = []
+    for x, a, lo, hi in zip(target, acting, lo_lim, hi_lim, strict=True):
+        x = a + d if x > a + d else a - d if x < a - d else x
+        out.append(lo if x < lo else hi if x > hi else x)
+    return out
 
 
 __all__ = ["FusedPandaPlant"]

@@ -127,9 +127,17 @@ class PandaPlant(PandaSim):
         self._acting = acting
         dq = self._dq if self._dq is not None else PandaSim.state(self)[1]
         self._dq = None
-        self.friction_last = friction = self.friction.torque_list(dq)
+        try:
+            self.friction_last = friction = self.friction.torque_list(dq)
+        except OverflowError as exc:  # exp overflows below about -41 rad/s (joint 6)
+            raise SimulationError(_runaway(dq, self.n_steps)) from exc
         super().step([a - f for a, f in zip(acting, friction, strict=True)])
         return acting
+
+
+def _runaway(dq: Sequence[float], n_steps: int) -> str:
+    return (f"joint velocities {list(dq)} rad/s at step {n_steps} are beyond the friction law's "
+            "range: the arm ran away")
 
 
 __all__ = ["DELAY_PERIODS", "TAU_RATE_MAX", "PandaPlant"]

@@ -22,6 +22,7 @@ from executor.plant_fused import FusedPandaPlant
 from executor.plant_panda import PandaPlant
 from executor.plants import PLANTS, make_plant, panda_plant
 from executor.settings import ExecutorSettings
+from executor.sim import PandaSim
 from tests.executor_helpers import CIRCLE, TABLE_TOUCH
 
 #: The log's timing columns: wall-clock measurements, different in every run.
@@ -94,6 +95,25 @@ def test_the_fused_step_refuses_what_the_plain_one_refuses(robot):
                 plant.reset(robot.q_neutral)
                 with pytest.raises(SimulationError, match="finite joint torques"):
                     plant.step(bad)
+
+
+def test_a_runaway_arm_is_a_simulation_error_in_both(robot):
+    """Beyond about -41 rad/s on joint 6 the law's exp overflows: a typed error, not a crash,
+    and both plants leave the interface alike (the new command in flight, the torque acting)."""
+    plain, fused = _pair(robot)
+    dq = np.zeros(7)
+    dq[5] = -60.0
+    with plain, fused:
+        for plant in (plain, fused):
+            plant.reset(robot.q_neutral)
+            plant.step(np.full(7, 0.5))
+            PandaSim.reset(plant, robot.q_neutral, dq)  # teleport, the history kept
+            with pytest.raises(SimulationError, match="ran away"):
+                plant.step(np.full(7, 5.0))
+        assert plain._acting == fused._acting == [0.5] * 7
+        assert plain._pending == fused._pending == [5.0] * 7
+        assert plain.friction_last == fused.friction_last
+        assert plain.n_steps == fused.n_steps == 1
 
 
 def _run(robot, plan, cls):
