@@ -17,6 +17,10 @@ mass scaling) and driven through the actuation of Franka's torque interface:
 :meth:`PandaPlant.step` returns the motor torque after 1-3 (what the interface applied); the
 friction is the arm's own and is reported in :attr:`PandaPlant.friction_last`.
 
+This class is the plain, staged implementation; the ``panda`` preset builds
+:class:`executor.plant_fused.FusedPandaPlant`, the same step fused into one pass over the
+joints and tested bit-identical to this one.
+
 On a real Panda the rate limit applies to the user's torque, gravity being compensated by the
 robot itself; here the controller's torque includes gravity, so the limit acts on the total. At
 rest the two differ only by the gravity torque's own rate, which is small at the speeds planned.
@@ -123,9 +127,17 @@ class PandaPlant(PandaSim):
         self._acting = acting
         dq = self._dq if self._dq is not None else PandaSim.state(self)[1]
         self._dq = None
-        self.friction_last = friction = self.friction.torque_list(dq)
+        try:
+            self.friction_last = friction = self.friction.torque_list(dq)
+        except OverflowError as exc:  # exp overflows below about -41 rad/s (joint 6)
+            raise SimulationError(_runaway(dq, self.n_steps)) from exc
         super().step([a - f for a, f in zip(acting, friction, strict=True)])
         return acting
+
+
+def _runaway(dq: Sequence[float], n_steps: int) -> str:
+    return (f"joint velocities {list(dq)} rad/s at step {n_steps} are beyond the friction law's "
+            "range: the arm ran away")
 
 
 __all__ = ["DELAY_PERIODS", "TAU_RATE_MAX", "PandaPlant"]
