@@ -256,6 +256,17 @@ class WritheJoint:
         omega = self._mean(given, "omega", a, n) + self._affine(given, "omega")[2].sample(n, rng)
         return omega, self.w_mean + self.w_scale * w
 
+    def conditional_mean(self, writhe, contexts) -> np.ndarray:
+        """E[omega | w_i, s_i] for each row w_i of ``writhe`` (n, d_w), Eq. (12).
+
+        ``contexts``: None (s marginalized), (d_s,) shared or (n, d_s) one per row.
+        """
+        w = np.atleast_2d(as_finite_array(writhe, "writhe", ndim=(1, 2), last=self.d_w))
+        s = self._s_rows(contexts, len(w))
+        w = (w - self.w_mean) / self.w_scale
+        given = ("w",) if s is None else ("w", "s")
+        return self._mean(given, "omega", w if s is None else np.hstack([w, s]), len(w))
+
     def sample_weights_given_writhe(self, writhe, context, *, rng: np.random.Generator):
         """omega ~ p(omega | w_i, s) for each row w_i of ``writhe`` (n, d_w), Eq. (12)."""
         w = np.atleast_2d(as_finite_array(writhe, "writhe", ndim=(1, 2), last=self.d_w))

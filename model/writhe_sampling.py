@@ -15,9 +15,10 @@ from numpy.typing import ArrayLike
 
 from ._validation import as_finite_array, as_positive_int, check_rng
 from .errors import InvalidInputError
+from .writhe_calibration import WritheCalibration, WritheCalibrator
 from .writhe_joint import MODES
 
-__all__ = ["MODES", "WritheSamples", "WritheSampler"]
+__all__ = ["MODES", "WritheCalibration", "WritheSamples", "WritheSampler"]
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,10 @@ class WritheSamples:
     context : ndarray, shape (n_context,) or (n, n_context), or None
     mode : str
         One of :data:`MODES`, or ``"perturb"``.
+    calibration : WritheCalibration or None
+        With ``calibrate=True``: the writhe asked for (``target``), the conditioning value
+        found (``value``, also in ``writhe``), what the conditional mean achieves and the
+        residual (:mod:`model.writhe_calibration`); None otherwise.
     """
 
     times: np.ndarray
@@ -48,16 +53,18 @@ class WritheSamples:
     writhe: np.ndarray | None
     context: np.ndarray | None
     mode: str
+    calibration: WritheCalibration | None = None
 
 
-class WritheSampler:
+class WritheSampler(WritheCalibrator):
     """Generation methods of :class:`~model.writhe_promp.WritheProMP` (a mixin).
 
     Needs the fitted ``promp_``, ``joint_``, ``segments_``, ``writhe_``, ``writhe_basis_`` and
     the methods ``_check_fitted``, ``conditional`` and ``writhe_distribution`` of the estimator.
     """
 
-    def _result(self, omega, writhe, context, mode, times, duration) -> WritheSamples:
+    def _result(self, omega, writhe, context, mode, times, duration,
+                calibration=None) -> WritheSamples:
         if context is not None:
             context = as_finite_array(context, "context", ndim=(0, 1, 2))
             context = context.reshape(-1) if context.ndim < 2 else context
@@ -67,7 +74,7 @@ class WritheSampler:
             t = p.times_ * ((p.duration_ if duration is None else float(duration)) / p.duration_)
         else:
             t = np.atleast_1d(np.asarray(times, dtype=float))
-        return WritheSamples(t, pos, vel, acc, omega, writhe, context, mode)
+        return WritheSamples(t, pos, vel, acc, omega, writhe, context, mode, calibration)
 
     # ---------------------------------------------------------------- sampling
     def sample(
@@ -79,6 +86,7 @@ class WritheSampler:
         mode: str = "baseline",
         beta: float = 1.0,
         writhe: ArrayLike | None = None,
+        calibrate: bool = False,
         times: ArrayLike | None = None,
         duration: float | None = None,
     ) -> WritheSamples:
@@ -103,6 +111,15 @@ class WritheSampler:
             The writhe to condition on, in the units of ``writhe_``; only (and required) with
             ``conditioned``. With per-sample contexts this maps any [w; s] pairs to weights
             omega ~ p(omega | w, s), e.g. for a search distribution over writhe and context.
+        calibrate : bool, default False
+            Only with ``conditioned``: condition on the value v whose conditional mean
+            trajectory has the writhe asked for, W(Psi E[omega | v, s]) = ``writhe``
+            (:meth:`calibrate_writhe`), and draw omega ~ p(omega | v, s). Off by default: the
+            draws are then exactly the model's Gaussian conditional of Eq. (12) (which the
+            other modes' laws and the paper's procedure are stated in), at the cost of one
+            matrix product; calibration inverts the nonlinear writhe by a few Newton steps on
+            trajectories (tens to hundreds of times the cost) and is for asking for a writhe
+            (docs/design.md, "Writhe targeting").
         times, duration
             Output grid (s) and duration (s); default the demos' grid.
 
@@ -120,6 +137,8 @@ class WritheSampler:
             raise InvalidInputError(f"beta must be in [0, 1], got {beta}")
         if (writhe is not None) != (mode == "conditioned"):
             raise InvalidInputError("pass writhe=... exactly when mode='conditioned'")
+        if calibrate and mode != "conditioned":
+            raise InvalidInputError("calibrate=True needs mode='conditioned' (a writhe to ask for)")
         if context is not None and np.ndim(context) == 2 and len(context) != n:
             raise InvalidInputError(
                 f"per-sample contexts need n={n} rows, got {len(context)}"
@@ -131,8 +150,10 @@ class WritheSampler:
             if len(w) not in (1, n):
                 raise InvalidInputError(f"writhe has {len(w)} rows; give 1 or n={n}")
             w = np.broadcast_to(w, (n, w.shape[1])).copy()
-        omega, w_out = self.joint_.sample(n, context, mode, beta, w, rng=rng)
-        return self._result(omega, w_out, context, mode, times, duration)
+        cal = self.calibrate_writhe(w, context) if calibrate else None
+        omega, w_out = self.joint_.sample(n, context, mode, beta,
+                                          w if cal is None else cal.value, rng=rng)
+        return self._result(omega, w_out, context, mode, times, duration, cal)
 
     def perturb(
         self,
@@ -141,6 +162,7 @@ class WritheSampler:
         context: ArrayLike | None = None,
         *,
         hold_others: bool = False,
+        calibrate: bool = False,
         times: ArrayLike | None = None,
         duration: float | None = None,
     ) -> WritheSamples:
@@ -163,6 +185,11 @@ class WritheSampler:
             Change of the component (writhe units); one trajectory per value.
         context : array_like, shape (n_context,), optional
         hold_others : bool, default False
+        calibrate : bool, default False
+            Condition on the value whose trajectory has the asked writhe (the component's
+            projection, or with ``hold_others`` the whole writhe vector) instead of on the asked
+            value itself (:meth:`calibrate_writhe`; off by default for the reasons given in
+            :meth:`sample`).
         times, duration
             Output grid (s) and duration (s).
 
@@ -175,14 +202,22 @@ class WritheSampler:
         d = as_finite_array(delta, "delta", ndim=(0, 1)).reshape(-1)
         mu = self.writhe_distribution(context).mean
         direction = self._perturb_direction(component, hold_others)
+        cal = None
         if hold_others:
             k = int(np.argmax(direction))
             w = np.tile(mu, (len(d), 1))
             w[:, k] += d
-            omega = np.stack([self.conditional(context, wi).mean for wi in w])
+            if calibrate:
+                cal = self.calibrate_writhe(w, context)
+                w = cal.value
+            omega = self.joint_.conditional_mean(w, context)
         else:
-            omega, w = self.joint_.condition_on_direction(direction, direction @ mu + d, context)
-        return self._result(omega, w, context, "perturb", times, duration)
+            values = direction @ mu + d
+            if calibrate:
+                cal = self._calibrate_direction(direction, values, context)
+                values = cal.value[:, 0]
+            omega, w = self.joint_.condition_on_direction(direction, values, context)
+        return self._result(omega, w, context, "perturb", times, duration, cal)
 
     def _perturb_direction(self, component, hold_others: bool) -> np.ndarray:
         """The direction u in writhe space whose projection u . w a component is."""

@@ -95,7 +95,7 @@ def _drive_every_writer(out: Path) -> None:
                     repetitions=2, out=out / "reps", progress=False)
     quickstart(out / "quickstart")
     targeting(cases=("handwriting",), samples=20, directions=1, perturb_contexts=2,
-              out=out / "targeting")
+              out=out / "targeting", calibrate=True)
     report(_small_study(), out / "tune")
     plot_sensitivity([{"mismatch": m, "tracking_rms_mm": 0.3 + m + 0.01 * k,
                        "msa_ratio": 1.4 + 0.1 * m} for m in (0.0, 0.1) for k in range(3)],

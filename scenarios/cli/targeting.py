@@ -38,6 +38,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--seeds", type=values.seed, nargs="+", default=[0],
                    help="seeds of the demo sets, fits and draws: the tables and figure are the "
                         "first's, the others give the spread over demo sets")
+    p.add_argument("--calibrate", action="store_true",
+                   help="measure every case also with calibrated conditioning (condition on the "
+                        "value whose conditional mean trajectory has the asked writhe, found by "
+                        "Newton steps; tens of times slower), side by side with the raw one")
     p.add_argument("--out", type=Path, default=Path("runs/targeting"))
     p.add_argument("--json", action="store_true", help="print the JSON instead of Markdown")
     p.set_defaults(run=run)
@@ -48,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
     """Measure every case; print the tables (or JSON) and where the outputs are."""
     cases = list(CASES) if "all" in args.scenario else list(dict.fromkeys(args.scenario))
     res = targeting(cases, args.samples, args.levels, args.directions, args.perturb_contexts,
-                    args.seeds, args.out)
+                    args.seeds, args.out, args.calibrate)
     if args.json:
         print(json.dumps(json_ready(res), indent=1))
     else:

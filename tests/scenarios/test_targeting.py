@@ -1,5 +1,6 @@
 """Writhe targeting: the statistics on closed-form cases, the criterion on every case the model
-can target, and a control that shows the measurement can fail.
+can target (raw and with calibrated conditioning), and a control that shows the measurement can
+fail.
 
 Targetable (docs/design.md, "Writhe targeting"): feeding, table-touch, handwriting and shaking
 with its centre as context. Default shaking is not: its centre varies by +-2 cm between
@@ -86,6 +87,52 @@ def test_default_shaking_is_reported_as_not_targetable(cases):
     assert not cases["shaking"]["targetable"]
 
 
+#: Inside the spread only (the criterion's levels), 24 contexts: the cheap configuration.
+CALIBRATED_LEVELS = (-1.0, -0.5, 0.0, 0.5, 1.0)
+
+
+@pytest.fixture(scope="module")
+def calibrated() -> dict[str, dict]:
+    return {name: targeting_case(CASES[name], samples=24, levels=CALIBRATED_LEVELS,
+                                 perturb_contexts=4, seed=0, calibrate=True) for name in CASES}
+
+
+@pytest.mark.parametrize("name", [
+    *TARGETABLE,
+    pytest.param("shaking", marks=pytest.mark.xfail(
+        strict=True, reason="default shaking stays untargetable with calibration: its writhe "
+                            "jumps with the side of an axis the paths pass at millimetres "
+                            "(docs/design.md, Writhe targeting)")),
+])
+def test_calibrated_conditioning_meets_the_criterion_inside_the_spread(calibrated, name):
+    """The issue's check on every scenario that has a writhe, with calibration."""
+    r = calibrated[name]
+    st = r["conditioned_calibrated"]["stats"]
+    assert SLOPE_RANGE[0] <= st["slope_inside"] <= SLOPE_RANGE[1], st
+    assert st["r2_inside"] >= MIN_R2, st
+    assert r["targetable_calibrated"]
+    pst = r["perturb_calibrated"]["stats"]
+    assert SLOPE_RANGE[0] <= pst["slope_inside"] <= SLOPE_RANGE[1], pst
+    assert pst["r2_inside"] >= MIN_R2, pst
+
+
+@pytest.mark.parametrize("name", TARGETABLE)
+def test_calibration_brings_every_direction_near_the_asked_gain(calibrated, name):
+    """Calibrated, the perturb trajectories (conditional means) realise a gain near 1 along
+    every direction (raw ones spread 0.37-1.53 over demo sets), and the conditional means land
+    far closer to their targets than uncalibrated; not every target is reached (table-touch:
+    about half the rows within 0.01 SD, docs/design.md, Writhe targeting)."""
+    r = calibrated[name]
+    st = r["conditioned_calibrated"]["stats"]
+    gains = r["perturb_calibrated"]["stats"]["direction_slopes"]
+    assert all(0.85 <= g <= 1.15 for g in gains), gains
+    cal = r["conditioned_calibrated"]["calibration"]
+    assert cal["converged"] >= 0.3 and cal["residual_median"] <= 0.2, cal
+    assert cal["residual_median"] < 0.5 * cal["raw_residual_median"], cal
+    # The raw run is measured on the same contexts and draws, beside it.
+    assert r["conditioned"]["stats"]["slope_inside"] != st["slope_inside"]
+
+
 def test_unconditioned_samples_do_not_follow_the_asked_writhe():
     """The control: the same measurement on baseline samples (which ignore the ask) gives a slope
     near zero, so the targeting slopes above are the conditioning's doing."""
@@ -115,6 +162,19 @@ def test_targeting_writes_its_outputs(tmp_path):
     assert "Over 2 demo sets" in text and "Perturb" in text
     assert (tmp_path / "targeting.png").stat().st_size > 10_000
     assert res["cases"][0]["writhe_dim"] >= 2
+    assert "conditioned_calibrated" not in saved["cases"][0]  # calibration is asked for
+
+
+def test_calibrated_targeting_reports_both_side_by_side(tmp_path):
+    res = targeting(["handwriting"], samples=4, levels=(-1, 0, 1, 2), directions=2,
+                    perturb_contexts=2, seeds=(0, 1), out=tmp_path, calibrate=True)
+    case = res["cases"][0]
+    for key in ("conditioned", "perturb", "conditioned_calibrated", "perturb_calibrated"):
+        assert np.asarray(case[key]["achieved"]).shape[:2] == (2, 4)
+    assert 0 <= case["conditioned_calibrated"]["calibration"]["converged"] <= 1
+    text = (tmp_path / "targeting.md").read_text()
+    assert "Calibrated conditioning" in text and "calibrated: slope" in text
+    assert res["over_seeds"][0]["targetable_calibrated"] in (0, 1, 2)
 
 
 def test_bad_targeting_settings_are_refused():
