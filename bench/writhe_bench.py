@@ -15,6 +15,7 @@
 5. The segment-count table: segments found on feeding and table-touch for N in {10, 20, 30, 60}
    demos x seeds 0-4, by the previous pipeline (its ProMP, 95th-percentile clip, k-means seeded by
    the scenario's generator) and by ``WritheProMP.fit``.
+6. A calibrated conditioned sample (1000) against the plain one (``bench/calibration_timing.py``).
 
 ``--measure width|rest|targeting`` prints the measurements docs/design.md quotes instead:
 
@@ -43,6 +44,7 @@ from threadpoolctl import threadpool_limits
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from bench import legacy_segments  # noqa: E402
+from bench.calibration_timing import bench_calibrated_sample  # noqa: E402
 from bench.timing import median_time  # noqa: E402
 from model.curvature import curvature_from_samples  # noqa: E402
 from model.gaussian import decontextualize  # noqa: E402
@@ -126,6 +128,7 @@ def bench_model(rng: np.random.Generator) -> dict:
         "promp_sample_1000_ms": t_ps,
         "sample_over_promp_sample": {k: v / t_ps for k, v in sample_ms.items()},
         "writhe_vectors_1000_ms": t_wv,
+        "calibrated_sample": bench_calibrated_sample(model, contexts),
     }
 
 
