@@ -31,9 +31,10 @@ test: $(STAMP) $(XVFB_RUN)
 bench: $(STAMP)
 	@for f in bench/*_bench.py; do echo "== $$f"; MPLBACKEND=Agg $(BIN)/python $$f || exit 1; done
 
-# The README's planned experiments and their docs/ figures (about two minutes on 2 cores).
+# The README's planned experiments and their docs/ figures (the targeting with calibration is the
+# longest part).
 figures: $(STAMP)
-	MPLBACKEND=Agg $(BIN)/python -m scenarios targeting --seeds 0 1 2 3 4 --out $(OUT)/targeting
+	MPLBACKEND=Agg $(BIN)/python -m scenarios targeting --seeds 0 1 2 3 4 --calibrate --samples 100 --jobs $(JOBS) --out $(OUT)/targeting
 	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --scenario feeding --out $(OUT)/reps/feeding
 	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --scenario feeding --mapping mean --modes baseline writhe-space context-space pca-space --out $(OUT)/reps/feeding_mean
 	cp $(OUT)/targeting/targeting.png docs/targeting.png

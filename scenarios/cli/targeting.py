@@ -42,6 +42,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
                    help="measure every case also with calibrated conditioning (condition on the "
                         "value whose conditional mean trajectory has the asked writhe, found by "
                         "Newton steps; tens of times slower), side by side with the raw one")
+    p.add_argument("--jobs", type=values.jobs, default=1,
+                   help="processes measuring cases and seeds in parallel (same numbers)")
     p.add_argument("--out", type=Path, default=Path("runs/targeting"))
     p.add_argument("--json", action="store_true", help="print the JSON instead of Markdown")
     p.set_defaults(run=run)
@@ -52,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     """Measure every case; print the tables (or JSON) and where the outputs are."""
     cases = list(CASES) if "all" in args.scenario else list(dict.fromkeys(args.scenario))
     res = targeting(cases, args.samples, args.levels, args.directions, args.perturb_contexts,
-                    args.seeds, args.out, args.calibrate)
+                    args.seeds, args.out, args.calibrate, args.jobs)
     if args.json:
         print(json.dumps(json_ready(res), indent=1))
     else:

@@ -33,7 +33,9 @@ Outputs in ``out``: ``targeting.json``, ``targeting.md``, ``targeting.png``
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -257,11 +259,11 @@ def targeting_inside_ok(stats: dict) -> bool:
 def targeting(cases: Sequence[str] = tuple(CASES), samples: int = 200,
               levels: Sequence[float] = DEFAULT_LEVELS, directions: int = 3,
               perturb_contexts: int = 20, seeds: Sequence[int] = (0,),
-              out: Path | None = None, calibrate: bool = False) -> dict:
+              out: Path | None = None, calibrate: bool = False, jobs: int = 1) -> dict:
     """Writhe targeting of every case; writes ``out`` if given.
 
     ``calibrate``: every case is measured raw and with calibrated conditioning
-    (:func:`targeting_case`).
+    (:func:`targeting_case`). ``jobs``: cases and seeds measured in that many processes.
 
     The tables and figure are those of ``seeds[0]`` (its demo set, fit and draws); further seeds
     (other demo sets) go into the spread over seeds (:func:`seed_spread`).
@@ -281,8 +283,17 @@ def targeting(cases: Sequence[str] = tuple(CASES), samples: int = 200,
     seeds = [int(x) for x in seeds]
     if not seeds:
         raise ScenarioInputError("give at least one seed")
-    runs = {sd: [targeting_case(CASES[c], samples, levels, directions, perturb_contexts, sd,
-                                calibrate) for c in cases] for sd in seeds}
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or (jobs < 1 and jobs != -1):
+        raise ScenarioInputError(f"jobs must be an integer >= 1 or -1 (all CPUs), got {jobs!r}")
+    jobs = (os.cpu_count() or 1) if jobs == -1 else jobs
+    tasks = [(CASES[c], samples, levels, directions, perturb_contexts, sd, calibrate)
+             for sd in seeds for c in cases]
+    if jobs > 1:  # each case and seed is independent and seeded: same numbers for any jobs
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            done = list(pool.map(targeting_case, *zip(*tasks, strict=True)))
+    else:
+        done = [targeting_case(*t) for t in tasks]
+    runs = {sd: done[i * len(cases):(i + 1) * len(cases)] for i, sd in enumerate(seeds)}
     results = runs[seeds[0]]
     result = {"samples": samples, "directions": directions, "perturb_contexts": perturb_contexts,
               "seed": seeds[0], "seeds": seeds, "levels": levels, "calibrate": bool(calibrate),

@@ -18,6 +18,7 @@ from scipy import stats
 
 from model import WritheProMP
 from scenarios.errors import ScenarioInputError
+from scenarios.experiments.outputs import json_ready
 from scenarios.experiments.targeting import (
     CASES,
     MIN_R2,
@@ -175,6 +176,18 @@ def test_calibrated_targeting_reports_both_side_by_side(tmp_path):
     text = (tmp_path / "targeting.md").read_text()
     assert "Calibrated conditioning" in text and "calibrated: slope" in text
     assert res["over_seeds"][0]["targetable_calibrated"] in (0, 1, 2)
+
+
+def test_parallel_jobs_give_the_same_numbers():
+    kw = {"samples": 4, "levels": (-1, 0, 1), "directions": 1, "perturb_contexts": 1,
+          "seeds": (0, 1)}
+    one = targeting(["handwriting"], **kw)
+    two = targeting(["handwriting"], **kw, jobs=2)
+    for a, b in zip(one["cases"] + one["over_seeds"], two["cases"] + two["over_seeds"],
+                    strict=True):
+        assert json.dumps(json_ready(a)) == json.dumps(json_ready(b))
+    with pytest.raises(ScenarioInputError, match="jobs"):
+        targeting(["handwriting"], jobs=0)
 
 
 def test_bad_targeting_settings_are_refused():
