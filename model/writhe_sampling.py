@@ -118,7 +118,8 @@ class WritheSampler(WritheCalibrator):
             draws are then exactly the model's Gaussian conditional of Eq. (12) (which the
             other modes' laws and the paper's procedure are stated in), at the cost of one
             matrix product; calibration inverts the nonlinear writhe by a few Newton steps on
-            trajectories (tens to hundreds of times the cost) and is for asking for a writhe
+            trajectories (measured 1.4x a plain sample for one target and context, 25x for
+            1000 distinct ones) and is for asking for a writhe
             (docs/design.md, "Writhe targeting").
         times, duration
             Output grid (s) and duration (s); default the demos' grid.
