@@ -178,7 +178,9 @@ def test_calibrated_targeting_reports_both_side_by_side(tmp_path):
     assert res["over_seeds"][0]["targetable_calibrated"] in (0, 1, 2)
 
 
+@pytest.mark.slow
 def test_parallel_jobs_give_the_same_numbers():
+    """A process pool (slow by the suite's convention): the numbers do not depend on jobs."""
     kw = {"samples": 4, "levels": (-1, 0, 1), "directions": 1, "perturb_contexts": 1,
           "seeds": (0, 1)}
     one = targeting(["handwriting"], **kw)
