@@ -4,7 +4,7 @@ Conditioning the joint Gaussian of Eq. (22) on w = w* gives E[omega | w*, s], an
 of w*; the writhe of its trajectory, W(Psi E[omega | w*, s]) (Algorithm 3 on the decontextualized
 positions, Eq. (16)), is not w*: the GLI is nonlinear in the path, and the linear fit of omega on
 w attenuates where it is noisy. Measured along single writhe directions the realised writhe is
-linear in the ask with gains 0.37-1.53 (docs/design.md, "Writhe targeting").
+linear in the ask with gains 0.40-1.71 over five demo sets (docs/design.md, "Writhe targeting").
 
 Calibration inverts that map: it finds the conditioning value v with W(Psi E[omega | v, s]) = w*
 by Newton's method on F(v) = W(Psi E[omega | v, s]) - w*, with a forward-difference Jacobian

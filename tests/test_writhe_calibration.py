@@ -11,9 +11,9 @@ from model.writhe_calibration import newton_calibrate
 from model.writhe_promp import WritheProMP
 from scenarios.tasks.two_curl import two_curl_demos
 
-# A linear response with the gains measured uncalibrated (docs/design.md, "Writhe targeting")
-# and a coupling between the components.
-GAIN = np.array([[0.37, 0.2, 0.0], [-0.1, 1.53, 0.3], [0.05, 0.0, 0.9]])
+# A linear response with gains like those measured uncalibrated (docs/design.md, "Writhe
+# targeting": 0.40-1.71 per direction) and a coupling between the components.
+GAIN = np.array([[0.4, 0.2, 0.0], [-0.1, 1.7, 0.3], [0.05, 0.0, 0.9]])
 OFFSET = np.array([0.02, -0.01, 0.03])
 SCALE = np.array([0.05, 0.02, 0.1])
 

@@ -120,7 +120,7 @@ def test_calibrated_conditioning_meets_the_criterion_inside_the_spread(calibrate
 @pytest.mark.parametrize("name", TARGETABLE)
 def test_calibration_brings_every_direction_near_the_asked_gain(calibrated, name):
     """Calibrated, the perturb trajectories (conditional means) realise a gain near 1 along
-    every direction (raw ones spread 0.37-1.53 over demo sets), and the conditional means land
+    every direction (raw ones spread 0.40-1.71 over demo sets), and the conditional means land
     far closer to their targets than uncalibrated; not every target is reached (table-touch:
     about half the rows within 0.01 SD, docs/design.md, Writhe targeting)."""
     r = calibrated[name]
