@@ -41,14 +41,17 @@ figures: $(STAMP)
 	cp $(OUT)/reps/feeding/reps_curves.png docs/reps_curves_feeding.png
 	cp $(OUT)/reps/feeding_mean/reps_curves.png docs/reps_curves_feeding_mean.png
 
-# The README's executed columns and curves: every plan on the simulated Panda. Rerun after a
-# change of the plant or the executor; each table names the plant and code it came from
-# (about 1.5 h with JOBS=2).
+# The README's executed columns and curves: every plan on the simulated Panda (the realistic
+# plant). Rerun after a change of the plant or the executor; each table names the plant and code
+# it came from. On this project's 2-core machines one execution costs 2-4 s of CPU: the MSA
+# table's 440 executions take about 30 min, the executed REPS about 80 min with JOBS=2.
 JOBS ?= 2
-# Executed REPS: 8 search distributions x 4 repetitions x 11 batches x 20 rollouts (7040
-# executions); writhe (the baseline in law) and mean (no exploration) only planned.
-REPS_EXECUTED_REPETITIONS ?= 4
-REPS_EXECUTED_MODES ?= baseline shrunk writhe-mean tempered writhe-space context-space pca-space
+# Executed REPS: 3 search distributions (weight space, writhe space and its same-size no-writhe
+# control) x 2 repetitions x 11 batches x 20 rollouts (1320 executions). The paper's 10
+# repetitions of every learner (REPS_EXECUTED_REPETITIONS=10, all modes) are ~6600-15000
+# executions, most of a day here; the planned tables carry the 10 repetitions.
+REPS_EXECUTED_REPETITIONS ?= 2
+REPS_EXECUTED_MODES ?= baseline writhe-space pca-space
 experiments: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m scenarios msa-table --scenario all --samples 1000 --execute 10 --jobs $(JOBS) --out $(OUT)/msa_table
 	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --scenario feeding --execute --modes $(REPS_EXECUTED_MODES) --repetitions $(REPS_EXECUTED_REPETITIONS) --jobs $(JOBS) --out $(OUT)/reps/feeding_executed
