@@ -19,7 +19,8 @@ logs that load (``pandas.read_parquet``, as many rows as ticks, marked complete:
 and the folders that are consistent (complete manifest, no foreign or leftover files, the
 summary's status the run's: must be all). Cases run in parallel (joblib, ``--jobs``).
 
-Usage: ``python bench/reliability_bench.py [--runs N] [--jobs J] [--seed S]``
+Usage: ``python bench/reliability_bench.py [--runs N] [--jobs J] [--seed S] [--plant P]``
+(P: panda, the realistic plant the command line runs by default, or ideal)
 """
 
 from __future__ import annotations
@@ -194,6 +195,7 @@ def run_case(case: dict, root: str) -> dict:
     else:
         plan, _ = random_plan(rng)
     settings = ExecutorSettings(settle_s=0.1, plots=False, seed=case["seed"],
+                                plant=case.get("plant", "panda"),
                                 measurement_noise_std=case["noise"],
                                 time_scaling=case["time_scaling"] or kind == "collision",
                                 scene=scene)
@@ -277,8 +279,11 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--cli-runs", type=int, default=6, help="interrupted CLI processes")
     parser.add_argument("--jobs", type=int, default=2, help="parallel workers")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--plant", choices=("panda", "ideal"), default="panda",
+                        help="simulated arm of the in-process runs (the command line's default: "
+                             "panda; the interrupted processes use the command line's default)")
     args = parser.parse_args(argv)
-    cases = draw_cases(args.runs, args.seed)
+    cases = [dict(c, plant=args.plant) for c in draw_cases(args.runs, args.seed)]
     # Workers load the cases' function by module name (run as a script, this is __main__).
     from bench.reliability_bench import run_case as worker
 
@@ -300,6 +305,7 @@ def main(argv: list[str] | None = None) -> dict:
         "benchmark": "executor reliability: random plans and injected faults, one run folder "
                      "each",
         "seed": args.seed,
+        "plant": args.plant,
         "runs": len(records),
         "ok": statuses["ok"],
         "deviated": statuses["deviated"],
