@@ -23,10 +23,13 @@ preempting this one do not inflate.
   gravity-holding torque, alternating rounds): the ideal plant, the panda plant's plain
   implementation (:class:`~executor.plant_panda.PandaPlant`) and its fused step
   (:class:`~executor.plant_fused.FusedPandaPlant`, the preset's);
+- one joint-control command alone (``joint_command_us``, CPU time, alternating rounds) on each
+  preset's controller, the plain class (:class:`~executor.joint_control.JointTorqueControl`)
+  and the loop's fast path (:class:`~executor.joint_control_fused.FusedJointTorqueControl`);
 - the split of our tick, on each plant, from one more run whose plant, controller, shaper and
   joint control are wrapped in timers: plant (step and readout), QP
   (:class:`~controllers.FusedDiffIKController`), ruckig, joint control
-  (:class:`~executor.joint_control.JointTorqueControl`; of it, the disturbance observer's
+  (the loop's class; of it, the disturbance observer's
   estimate with its mass matrix, and the torque-limit QP of the ticks that need it) and the
   rest (kinematics for the watchdog, recording, estimation, bookkeeping and the record's
   completion), in µs of process CPU time per tick (means, so that they add up to the run's
@@ -38,7 +41,8 @@ Targets: ours >= 1.8 x the pink loop's real-time factor; our tick <= 4.5 x the b
 real-time factor of at least 12 (a quiet-machine number: ``load_average`` is reported); the
 panda plant's tick <= 1.15 x the ideal plant's.
 
-Usage: ``python bench/executor_bench.py [--runs N]``
+Usage: ``python bench/executor_bench.py [--runs N] [--joint-control plain|fused]``
+(``plain``: every loop of the bench runs the plain joint control, for before/after rounds.)
 """
 
 from __future__ import annotations
@@ -57,9 +61,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import executor.execution as execution_module  # noqa: E402
 import executor.loop as loop_module  # noqa: E402
+from bench.joint_control_bench import joint_command_us  # noqa: E402
 from controllers.diffik_fused import FusedDiffIKController  # noqa: E402
 from controllers.panda import PandaModel  # noqa: E402
 from executor import CartesianShaper, ExecutorSettings, execute, load_plan  # noqa: E402
+from executor.disturbance import AccelerationObserver  # noqa: E402
 from executor.joint_control import JointTorqueControl  # noqa: E402
 from executor.plant_fused import FusedPandaPlant  # noqa: E402
 from executor.plant_panda import PandaPlant  # noqa: E402
@@ -223,14 +229,21 @@ def tick_split(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
     execution_module.make_plant = timed_plant
     execution_module.FusedDiffIKController = _timed(FusedDiffIKController, "step", bucket, "qp")
     execution_module.CartesianShaper = _timed(CartesianShaper, "advance", bucket, "ruckig")
-    joints = _timed(JointTorqueControl, "command", bucket, "joints")
-    joints = _timed(joints, "_estimate", bucket, "observer")
+    joints = _timed(saved[3], "command", bucket, "joints")
+    update = AccelerationObserver.update
+    if hasattr(joints, "_estimate"):  # the fast path: mass matrix and estimate in one method
+        joints = _timed(joints, "_estimate", bucket, "observer")
+    else:                             # the plain class: the mass matrix, the observer's update
+        joints = _timed(joints, "_inertia", bucket, "observer")
+        AccelerationObserver.update = _timed(AccelerationObserver, "update", bucket,
+                                             "observer").update
     loop_module.JointTorqueControl = _timed(joints, "_within_torque", bucket, "torque_qp")
     try:
         s = execute(plan, settings, robot=robot).summary
     finally:
         (execution_module.make_plant, execution_module.FusedDiffIKController,
          execution_module.CartesianShaper, loop_module.JointTorqueControl) = saved
+        AccelerationObserver.update = update
     n = s["n_ticks"]
     per_tick = {name: 1e6 * value / n for name, value in bucket.items()}
     total = 1e6 * s["cpu_time_s"] / n
@@ -246,7 +259,19 @@ def tick_split(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="alternating rounds (median)")
+    parser.add_argument("--joint-control", choices=("fused", "plain"), default="fused",
+                        help="the joint control every loop runs (plain: the reference class)")
     args = parser.parse_args(argv)
+    loop_class = loop_module.JointTorqueControl
+    if args.joint_control == "plain":
+        loop_module.JointTorqueControl = JointTorqueControl
+    try:
+        return _main(args)
+    finally:
+        loop_module.JointTorqueControl = loop_class
+
+
+def _main(args: argparse.Namespace) -> dict:
     load_before = os.getloadavg()
     robot = PandaModel()
     plan = load_plan(PLAN)
@@ -266,6 +291,7 @@ def main(argv: list[str] | None = None) -> dict:
     split = tick_split(plan, settings, robot)
     panda_split = tick_split(plan, panda_settings, robot)
     steps = plant_step_us(robot, args.runs)
+    commands = joint_command_us(robot, args.runs)
 
     s = ours[0]
     n = s["n_ticks"]
@@ -287,6 +313,7 @@ def main(argv: list[str] | None = None) -> dict:
         "status": s["status"],
         "n_ticks": n,
         "runs": args.runs,
+        "joint_control": args.joint_control,
         "real_time_factor": round(rtf, 3),
         "real_time_factor_runs": [round(r["real_time_factor"], 3) for r in ours],
         "real_time_factor_cpu": round(float(np.median([r["real_time_factor_cpu"]
@@ -320,6 +347,7 @@ def main(argv: list[str] | None = None) -> dict:
         "panda_vs_ideal_tick_ratio": round(panda_ratio, 3),
         "panda_vs_ideal_tick_ratio_cpu": round(panda_tick_cpu_us / tick_cpu_us, 3),
         "plant_step_us": steps,
+        "joint_command_us": commands,
         "tick_split_us": split,
         "panda_tick_split_us": panda_split,
         "split_vs_sim_step_ratio": {key.removesuffix("_us"): round(value / baseline_us, 3)

@@ -43,7 +43,9 @@ from executor.brake import BRAKE_FRACTION, JointBrake
 from executor.errors import ShapingError, SimulationError
 from executor.faults import CollisionGuard, Fault, Watchdog, as_fault
 from executor.interrupt import Interrupt
-from executor.joint_control import JointTorqueControl
+
+# The per-tick fast path, tested equal to the plain class (docs/design.md, "Cost").
+from executor.joint_control_fused import FusedJointTorqueControl as JointTorqueControl
 from executor.noise_margin import noise_margins
 from executor.plant import Plant
 from executor.plants import controller_friction, controller_observer, controller_rate_limit

@@ -1,0 +1,181 @@
+"""The joint control's per-tick fast path: :class:`JointTorqueControl` with fewer conversions.
+
+:class:`FusedJointTorqueControl` computes what :meth:`JointTorqueControl.command` computes, bit
+for bit (tests/test_joint_control_fused.py holds every output and the state after each tick
+equal on random ticks through every limit, and whole panda runs with and without encoder
+noise equal in every log array), with the work per tick cut where it was measured
+(docs/design.md, "Executor: the realistic plant", "Cost"):
+
+* the mass matrix is symmetrized by a flat gather of its upper triangle into the lower one
+  (index arrays made once) instead of a two-dimensional fancy index;
+* the observer's estimate, its bound (``M z`` by the same NumPy product, the largest
+  ``|(M z)_j| / d_max_j`` by a plain loop of the comparisons :func:`max` makes) and the record
+  of the sent acceleration run inline on the observer's state, without the copies of the
+  list the plain methods make;
+* the torque box (with the rate limit, the limits' negatives made once) and the clip of the
+  torque to it are one loop, which also notes whether the clip cut anything: the torque QP
+  (:meth:`JointTorqueControl._within_torque`, shared) runs only on such ticks, as before.
+
+The plain class stays the reference: the fused one changes nothing but where the arithmetic
+is done, and every float operation is the same one on the same operands.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
+
+from executor.joint_control import JointTorqueControl
+
+_array = np.array
+_rnea = pin.rnea
+_crba = pin.crba
+_isfinite = math.isfinite
+
+
+class FusedJointTorqueControl(JointTorqueControl):
+    """:class:`executor.joint_control.JointTorqueControl` with the per-tick fast path of the
+    module docstring; same parameters, attributes and results."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        n = self.model.nv
+        rows, cols = np.tril_indices(n, -1)
+        # Flat positions of the lower triangle and of its mirror in the upper one (C order).
+        self._lower_flat = rows * n + cols
+        self._upper_flat = cols * n + rows
+        self._neg_tau_max = [-x for x in self.tau_max]
+        self._free_box = (self._neg_tau_max, self.tau_max)
+
+    def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
+                dq_ref: Sequence[float], dq_next: Sequence[float]
+                ) -> tuple[list[float], list[float], list[float], bool]:
+        """:meth:`executor.joint_control.JointTorqueControl.command`, bit for bit."""
+        inv_dt, kp, kd = 1.0 / self.dt, self.kp, self.kd
+        u, limited = [], False
+        append = u.append
+        for qj, vj, rj, wj, nj, pj, (a, jdt, near, v_dt) in zip(
+                q, dq, q_ref, dq_ref, dq_next, self.u, self._joints, strict=True):
+            want = (nj - wj) * inv_dt + kp * (rj - qj) + kd * (wj - vj)
+            # The plain class's comparisons, in its order (a NaN fails them all).
+            x = want
+            if x > pj + jdt:
+                x = pj + jdt
+            elif x < pj - jdt:
+                x = pj - jdt
+            if x > a:
+                x = a
+            elif x < -a:
+                x = -a
+            if vj > near or vj < -near:
+                hi, lo = min(a, pj + jdt), max(-a, pj - jdt)
+                top, bottom = v_dt - vj * inv_dt, -v_dt - vj * inv_dt
+                if x > top:
+                    x = top if top > lo else lo
+                elif x < bottom:
+                    x = bottom if bottom < hi else hi
+            if x != want:
+                limited = True
+            append(x)
+        previous, self.u = self.u, u
+        q_arr, dq_arr = _array(q), _array(dq)
+        ff = None if self.friction is None else self.friction.torque(dq_next)
+        observer = self.observer
+        if observer is None:
+            M = z = None
+            c = u
+        else:
+            M, z = self._estimate(q_arr, dq)
+            c = [a + b for a, b in zip(u, z, strict=False)]
+        tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
+        tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
+        tau, cut = self._clip_torque(tau_cmd)
+        if cut and all(map(_isfinite, tau_cmd)):
+            t_lo, t_hi = self._torque_box()
+            u = self.u = self._within_torque(q_arr, dq_arr, _array(u), _array(previous),
+                                             0.0 if ff is None else ff, t_lo, t_hi, z, M)
+            c = u if z is None else [a + b for a, b in zip(u, z, strict=False)]
+            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
+            tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
+            tau = self._clip_torque(tau_cmd)[0]
+            limited = True
+            self.n_torque_limited += 1
+        self.sent = c
+        if observer is not None:
+            # c is a fresh list nothing mutates: recorded as it is (the plain class copies it).
+            observer._sent.append(c)
+        if self._dtau is not None and all(map(_isfinite, tau)):
+            self._tau_prev = tau
+        self.n_limited += limited
+        return u, tau_cmd, tau, limited
+
+    def _inertia(self, q: np.ndarray) -> np.ndarray:
+        """``M(q)`` (kg m^2), symmetric: the upper triangle crba fills, mirrored by a flat
+        gather (the same values as the plain class's)."""
+        M = _crba(self.model, self.data, q).copy()
+        flat = M.reshape(-1)
+        flat[self._lower_flat] = flat[self._upper_flat]
+        return M
+
+    def _estimate(self, q: np.ndarray, dq: Sequence[float]) -> tuple[np.ndarray, list[float]]:
+        """``M(q)`` and the observer's estimate at the velocity ``dq``: what
+        :meth:`executor.disturbance.AccelerationObserver.update` does, on the observer's state,
+        its bound inline (same operations: ``M @ z`` by NumPy, then the largest ratio)."""
+        M = self._inertia(q)
+        observer = self.observer
+        history = observer._sent
+        if observer._dq is not None and len(history) == history.maxlen:
+            inv_dt, beta = 1.0 / observer.dt, observer._beta
+            z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
+                 for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
+                                           strict=False)]
+            torque = (M @ _array(z)).tolist()
+            # max() over the ratios: the first is kept unless a later one is larger.
+            excess = None
+            for t, d in zip(torque, observer.d_max, strict=False):
+                r = abs(t) / d
+                if excess is None or r > excess:
+                    excess = r
+            if excess > 1.0:
+                z = [zj / excess for zj in z]
+                observer.n_bounded += 1
+            observer.z = z
+        observer._dq = dq
+        return M, observer.z
+
+    def _clip_torque(self, tau_cmd: list[float]) -> tuple[list[float], bool]:
+        """``tau_cmd`` clipped to this tick's torque box (:meth:`_torque_box`, fused) and
+        whether any element was cut."""
+        cut = False
+        tau = []
+        append = tau.append
+        prev = self._tau_prev
+        if self._dtau is None or prev is None:
+            for x, lo, hi in zip(tau_cmd, self._neg_tau_max, self.tau_max, strict=False):
+                if x < lo:
+                    x, cut = lo, True
+                elif x > hi:
+                    x, cut = hi, True
+                append(x)
+            return tau, cut
+        d = self._dtau
+        for x, nm, m, p in zip(tau_cmd, self._neg_tau_max, self.tau_max, prev,
+                                 strict=False):
+            # max(-m, p - d) and min(m, p + d), as the plain box computes them.
+            lo, hi = p - d, p + d
+            if not lo > nm:
+                lo = nm
+            if not hi < m:
+                hi = m
+            if x < lo:
+                x, cut = lo, True
+            elif x > hi:
+                x, cut = hi, True
+            append(x)
+        return tau, cut
+
+
+__all__ = ["FusedJointTorqueControl"]
