@@ -6,10 +6,11 @@ equal on random ticks through every limit, and whole panda runs with and without
 noise equal in every log array), with the work per tick cut where it was measured
 (docs/design.md, "Executor: the realistic plant", "Cost"):
 
-* the mass matrix is symmetrized by a flat gather of its upper triangle into the lower one
-  (index arrays made once) instead of a two-dimensional fancy index;
+* the mass matrix is symmetrized in crba's own result (a fresh array: not copied again) by a
+  flat gather of its upper triangle into the lower one (index arrays made once) instead of a
+  two-dimensional fancy index;
 * the observer's estimate, its bound (``M z`` by the same NumPy product, the largest
-  ``|(M z)_j| / d_max_j`` by a plain loop of the comparisons :func:`max` makes) and the record
+  ``|(M z)_j| / d_max_j`` by :func:`max` over ``map``, no generator) and the record
   of the sent acceleration run inline on the observer's state, without the copies of the
   list the plain methods make;
 * the torque box (with the rate limit, the limits' negatives made once) and the clip of the
@@ -24,6 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from operator import truediv
 
 import numpy as np
 import pinocchio as pin
@@ -114,8 +116,9 @@ class FusedJointTorqueControl(JointTorqueControl):
 
     def _inertia(self, q: np.ndarray) -> np.ndarray:
         """``M(q)`` (kg m^2), symmetric: the upper triangle crba fills, mirrored by a flat
-        gather (the same values as the plain class's)."""
-        M = _crba(self.model, self.data, q).copy()
+        gather (the same values as the plain class's). crba returns a fresh array (a copy of
+        ``data.M``; tested): no second copy."""
+        M = _crba(self.model, self.data, q)
         flat = M.reshape(-1)
         flat[self._lower_flat] = flat[self._upper_flat]
         return M
@@ -133,12 +136,9 @@ class FusedJointTorqueControl(JointTorqueControl):
                  for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
                                            strict=False)]
             torque = (M @ _array(z)).tolist()
-            # max() over the ratios: the first is kept unless a later one is larger.
-            excess = None
-            for t, d in zip(torque, observer.d_max, strict=False):
-                r = abs(t) / d
-                if excess is None or r > excess:
-                    excess = r
+            # The plain bound's max over the same ratios, in the same order, without a
+            # generator frame per element.
+            excess = max(map(truediv, map(abs, torque), observer.d_max))
             if excess > 1.0:
                 z = [zj / excess for zj in z]
                 observer.n_bounded += 1

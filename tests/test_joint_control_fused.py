@@ -4,6 +4,7 @@ whole runs on the realistic plant, with and without encoder noise (docs/design.m
 from __future__ import annotations
 
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import executor.loop as loop_module
@@ -100,6 +101,28 @@ def test_the_fast_path_is_the_plain_control_bit_for_bit(robot, name):
         assert seen["torque"] > 10
     if CONFIGS[name]["observer"]:
         assert seen["bounded"] > 10
+
+
+def test_the_mass_matrix_is_the_plain_one_and_crba_returns_a_fresh_array(robot):
+    """The fast path writes the lower triangle into crba's result: that must not be the
+    model data's own matrix, and the result must be the plain class's symmetric M."""
+    plain, fused = _pair(robot, observer=True, rate=1000.0, friction=False)
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        q = robot.q_neutral + rng.uniform(-1.0, 1.0, 7)
+        first = pin.crba(robot.model, robot.data, q)
+        assert not np.shares_memory(first, robot.data.M)
+        assert not np.shares_memory(first, pin.crba(robot.model, robot.data, q))
+        M = fused._inertia(q)
+        assert _bits(M) == _bits(plain._inertia(q))
+        np.testing.assert_array_equal(M, M.T)
+        assert _bits(M) == _bits(np.triu(first) + np.triu(first, 1).T)
+        # Independently: column k of M is RNEA's torque for a unit acceleration of joint k
+        # less the torque at zero acceleration (RNEA is linear in it).
+        zero = np.zeros(7)
+        bias = pin.rnea(robot.model, robot.data, q, zero, zero)
+        columns = [pin.rnea(robot.model, robot.data, q, zero, e) - bias for e in np.eye(7)]
+        np.testing.assert_allclose(M, np.column_stack(columns), rtol=1e-9, atol=1e-12)
 
 
 @pytest.mark.parametrize("noise", [0.0, 1e-3])
