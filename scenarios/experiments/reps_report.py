@@ -96,7 +96,8 @@ def plot_curves(result: dict, path: Path) -> Path:
     if not has_spaces or set(left) - {"baseline"}:
         panels.append((left, "weight space (model without context)"))
     if has_spaces:
-        panels.append((right, "writhe space and its no-writhe controls "
+        # Two lines: one panel alone is too narrow for the title on one.
+        panels.append((right, "writhe space and its no-writhe controls\n"
                               f"(weights: {result['mapping']} of p(ω | z, s))"))
     fig = Figure(figsize=(6.2 * len(panels), 4.4))
     axes = fig.subplots(1, len(panels), squeeze=False, sharey=True)[0]
@@ -114,8 +115,8 @@ def plot_curves(result: dict, path: Path) -> Path:
         handles.append(Patch(color="0.6", alpha=0.3))
         names.append(f"band: mean ± 2 SD over {n_runs} runs")
         ax.legend(handles, names, fontsize=7, loc="lower right")
-        ax.set(xlabel=f"policy update ({result['samples_per_update']} rollouts each)",
-               title=title)
+        ax.set_title(title, fontsize=10)
+        ax.set_xlabel(f"policy update ({result['samples_per_update']} rollouts each)")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("mean reward of a batch, Eq. (23) (m)")
     what = "executed on the simulated Panda" if result["executed"] else "planned"
