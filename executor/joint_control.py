@@ -179,21 +179,13 @@ class JointTorqueControl:
         if self.observer is not None:
             self.observer.reset()
 
-    def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
-                dq_ref: Sequence[float], dq_next: Sequence[float]
-                ) -> tuple[list[float], list[float], list[float], bool]:
-        """The commanded acceleration ``u`` (rad/s^2), ``tau_cmd = RNEA(q, dq, u)``, ``tau``
-        clipped to the torque limits (N m), and whether ``u`` was cut to the limits.
-
-        Parameters
-        ----------
-        q, dq : sequence of float, shape (7,)
-            The joint state the controller knows (rad, rad/s).
-        q_ref, dq_ref : sequence of float, shape (7,)
-            Joint reference at this tick (rad, rad/s).
-        dq_next : sequence of float, shape (7,)
-            Reference velocity a period later (rad/s).
-        """
+    def _limited_acceleration(self, q: Sequence[float], dq: Sequence[float],
+                              q_ref: Sequence[float], dq_ref: Sequence[float],
+                              dq_next: Sequence[float]
+                              ) -> tuple[list[float], list[float], bool]:
+        """PD acceleration toward the reference, cut to the jerk, acceleration and velocity
+        boxes: this tick's ``u`` (rad/s^2, also stored), the previous one, and whether any
+        joint was cut."""
         inv_dt, kp, kd = 1.0 / self.dt, self.kp, self.kd
         u, limited = [], False
         for qj, vj, rj, wj, nj, pj, (a, jdt, near, v_dt) in zip(
@@ -223,6 +215,24 @@ class JointTorqueControl:
                 limited = True
             u.append(x)
         previous, self.u = self.u, u
+        return u, previous, limited
+
+    def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
+                dq_ref: Sequence[float], dq_next: Sequence[float]
+                ) -> tuple[list[float], list[float], list[float], bool]:
+        """The commanded acceleration ``u`` (rad/s^2), ``tau_cmd = RNEA(q, dq, u)``, ``tau``
+        clipped to the torque limits (N m), and whether ``u`` was cut to the limits.
+
+        Parameters
+        ----------
+        q, dq : sequence of float, shape (7,)
+            The joint state the controller knows (rad, rad/s).
+        q_ref, dq_ref : sequence of float, shape (7,)
+            Joint reference at this tick (rad, rad/s).
+        dq_next : sequence of float, shape (7,)
+            Reference velocity a period later (rad/s).
+        """
+        u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next)
         q_arr, dq_arr = _array(q), _array(dq)
         ff = None if self.friction is None else self.friction.torque(dq_next)
         M = None if self.observer is None else self._inertia(q_arr)

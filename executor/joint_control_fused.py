@@ -56,33 +56,7 @@ class FusedJointTorqueControl(JointTorqueControl):
                 dq_ref: Sequence[float], dq_next: Sequence[float]
                 ) -> tuple[list[float], list[float], list[float], bool]:
         """:meth:`executor.joint_control.JointTorqueControl.command`, bit for bit."""
-        inv_dt, kp, kd = 1.0 / self.dt, self.kp, self.kd
-        u, limited = [], False
-        append = u.append
-        for qj, vj, rj, wj, nj, pj, (a, jdt, near, v_dt) in zip(
-                q, dq, q_ref, dq_ref, dq_next, self.u, self._joints, strict=True):
-            want = (nj - wj) * inv_dt + kp * (rj - qj) + kd * (wj - vj)
-            # The plain class's comparisons, in its order (a NaN fails them all).
-            x = want
-            if x > pj + jdt:
-                x = pj + jdt
-            elif x < pj - jdt:
-                x = pj - jdt
-            if x > a:
-                x = a
-            elif x < -a:
-                x = -a
-            if vj > near or vj < -near:
-                hi, lo = min(a, pj + jdt), max(-a, pj - jdt)
-                top, bottom = v_dt - vj * inv_dt, -v_dt - vj * inv_dt
-                if x > top:
-                    x = top if top > lo else lo
-                elif x < bottom:
-                    x = bottom if bottom < hi else hi
-            if x != want:
-                limited = True
-            append(x)
-        previous, self.u = self.u, u
+        u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next)
         q_arr, dq_arr = _array(q), _array(dq)
         ff = None if self.friction is None else self.friction.torque(dq_next)
         observer = self.observer
