@@ -7,7 +7,7 @@
     Executed to its end, but further from the plan than that (the summary's ``deviation``
     says by how much, where and why).
 a fault of :data:`FAULTS`
-    Something stopped the arm; it was braked to rest within its limits.
+    Something stopped the arm; it was braked to rest (the `stop_*` ratios say how near its limits).
 ``interrupted``
     SIGINT or SIGTERM stopped the arm; it was braked to rest and the log written in full.
 
