@@ -146,8 +146,10 @@ def _expand_make(text: str) -> list[str]:
     words = shlex.split(text)
     if words[0] != "make":
         return [text]
-    # -n prints the recipe without running it; -o keeps make from reinstalling the venv.
-    recipe = subprocess.run(["make", "-s", "-n", "-o", ".venv/.installed", *words[1:]],
+    # -n prints the recipe without running it; -o keeps make from reinstalling the venv or
+    # installing the virtual display (machine setup, not a project command).
+    recipe = subprocess.run(["make", "-s", "-n", "-o", ".venv/.installed",
+                             "-o", "/usr/bin/xvfb-run", *words[1:]],
                             cwd=ROOT, capture_output=True, text=True, check=True).stdout
     return [line for line in recipe.splitlines() if line.strip()]
 
