@@ -19,7 +19,8 @@ logs that load (``pandas.read_parquet``, as many rows as ticks, marked complete:
 and the folders that are consistent (complete manifest, no foreign or leftover files, the
 summary's status the run's: must be all). Cases run in parallel (joblib, ``--jobs``).
 
-Usage: ``python bench/reliability_bench.py [--runs N] [--jobs J] [--seed S] [--plant P]``
+Usage: ``python bench/reliability_bench.py [--runs N] [--jobs J] [--seed S] [--plant P]
+[--list-violations]``
 (P: panda, the realistic plant the command line runs by default, or ideal)
 """
 
@@ -199,7 +200,8 @@ def run_case(case: dict, root: str) -> dict:
                                 measurement_noise_std=case["noise"],
                                 time_scaling=case["time_scaling"] or kind == "collision",
                                 scene=scene)
-    record = {"kind": kind, "noise": case["noise"], "time_scaling": settings.time_scaling}
+    record = {"kind": kind, "index": case["index"], "seed": case["seed"], "noise": case["noise"],
+              "time_scaling": settings.time_scaling}
     if kind == "nan_plan":
         path = Path(root) / f"nan{case['index']:04d}.csv"
         plan.to_csv(path)
@@ -218,6 +220,9 @@ def run_case(case: dict, root: str) -> dict:
         result = execute(plan, settings, out, robot=_robot())
     s = result.summary
     stopped = s.get("stop_s", 0.0) > 0
+    if stopped:
+        record["stop_worst"] = stop_worst(result.log, _robot().limits, settings.dt,
+                                          int(s.get("plant", {}).get("delay_periods", 0)))
     record.update({
         "status": s["status"],
         "stopped": stopped,
@@ -228,6 +233,30 @@ def run_case(case: dict, root: str) -> dict:
     })
     record.update(check_folder(out, s))
     return record
+
+
+def stop_worst(log, limits, dt: float, delay_periods: int = 0) -> dict:
+    """Where each braking quantity peaked: ``{name: (ratio, joint (1-based), tick of the stop
+    (0: the first braking row))}``, over the rows the summary's ``stop_*`` ratios count
+    (acceleration and torque from the row the brake's first torque acts in,
+    :func:`executor.summary.stop_ratios`)."""
+    stop = np.flatnonzero(log.phase_mask("stop"))
+    own = stop[delay_periods:]
+    centre, half = 0.5 * (limits.q_max + limits.q_min), 0.5 * (limits.q_max - limits.q_min)
+    ddq = log["ddq"]
+    jerk = np.diff(ddq, axis=0) / dt
+    pairs = own[own > stop[0]] - 1  # jerk into each of the brake's own rows
+    series = {"position": (np.abs(log["q"][stop] - centre) / half, stop),
+              "velocity": (np.abs(log["dq"][stop]) / limits.v_max, stop),
+              "acceleration": (np.abs(ddq[own]) / limits.a_max, own),
+              "jerk": (np.abs(jerk[pairs]) / limits.j_max, pairs),
+              "torque": (np.abs(log["tau"][own]) / limits.tau_max, own)}
+    worst = {}
+    for name, (ratio, ticks) in series.items():
+        if ratio.size:
+            k, j = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+            worst[name] = (round(float(ratio[k, j]), 4), int(j) + 1, int(ticks[k] - stop[0]))
+    return worst
 
 
 def check_folder(out: Path, summary: dict) -> dict:
@@ -279,6 +308,10 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--cli-runs", type=int, default=6, help="interrupted CLI processes")
     parser.add_argument("--jobs", type=int, default=2, help="parallel workers")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--list-violations", action="store_true",
+                        help="also list the stops that exceed a limit: the case (index, kind, "
+                             "seed, noise, time scaling) and where each quantity peaked (ratio, "
+                             "joint, tick of the stop)")
     parser.add_argument("--plant", choices=("panda", "ideal"), default="panda",
                         help="simulated arm of the in-process runs (the command line's default: "
                              "panda; the interrupted processes use the command line's default)")
@@ -338,6 +371,11 @@ def main(argv: list[str] | None = None) -> dict:
                 by_kind["nan_plan"].values()),
         },
     }
+    if args.list_violations:
+        report["stop_violations"] = [
+            {key: r.get(key) for key in ("index", "kind", "seed", "noise", "time_scaling",
+                                         "status", "stop_worst")}
+            for r in records if r.get("stop_violations")]
     print(json.dumps(report))
     return report
 

@@ -14,7 +14,11 @@ Safe by construction (docs/design.md, "Executor: brake"):
   magnitude beyond what the start state's acceleration forces under the jerk limit;
 - whatever the feedback asks for on top, the commanded acceleration passes through
   :class:`executor.joint_control.JointTorqueControl`'s acceleration, jerk and velocity limits,
-  and the torque is clipped to its limits.
+  and the torque is clipped to its limits;
+- on the realistic plant the joint control narrows its braking box by the disturbance
+  observer's compensation, down to :data:`BRAKE_FLOOR` of the limits; given that ``floor``,
+  a stop at :data:`BRAKE_FRACTION` is kept only if decelerating at the floor also stays inside
+  the position limits (else the full limits, whose box is not narrowed).
 """
 
 from __future__ import annotations
@@ -29,6 +33,11 @@ from executor.errors import ShapingError
 #: Fraction of the acceleration and jerk limits the planned stop uses (the rest is headroom for
 #: the feedback that tracks it).
 BRAKE_FRACTION = 0.8
+#: Fraction of the acceleration limits below which the joint control never narrows the braking
+#: box (:meth:`executor.joint_control.JointTorqueControl.braking`: by the observer's ``|z|``
+#: on the realistic plant). A stop at the fraction is used only if the same stop with its
+#: deceleration at this floor also stays inside the position limits.
+BRAKE_FLOOR = 0.5
 
 
 class JointBrake:
@@ -42,6 +51,12 @@ class JointBrake:
         Joint acceleration (rad/s^2) and jerk (rad/s^3) limits.
     dt : float
         Control period (s).
+    floor : float, optional
+        Where the joint control may narrow the braking box down to :data:`BRAKE_FLOOR` of the
+        acceleration limits (an observer's compensation, on the realistic plant): that
+        fraction. A stop at :data:`BRAKE_FRACTION` is then kept only if the same stop
+        decelerating at ``floor`` also stays inside the position limits (else the full limits,
+        whose box is not narrowed). None: no such check.
 
     Attributes
     ----------
@@ -55,8 +70,9 @@ class JointBrake:
     """
 
     def __init__(self, q_min: np.ndarray, q_max: np.ndarray, a_max: np.ndarray,
-                 j_max: np.ndarray, dt: float) -> None:
+                 j_max: np.ndarray, dt: float, floor: float | None = None) -> None:
         n = int(np.size(a_max))
+        self.floor = floor
         self.q_min, self.q_max = np.asarray(q_min, float), np.asarray(q_max, float)
         self.a_max, self.j_max = np.asarray(a_max, float), np.asarray(j_max, float)
         self.dt = float(dt)
@@ -95,13 +111,10 @@ class JointBrake:
         inp.current_acceleration = np.clip(np.asarray(ddq, float), -self.a_max,
                                            self.a_max).tolist()
         for fraction in (BRAKE_FRACTION, 1.0):
-            self._plan(fraction)
-            n = int(np.ceil(self._traj.duration / self.dt)) + 2
-            velocity = np.array([self._traj.at_time(k * self.dt)[1] for k in range(n)])
-            velocity[-1] = 0.0
-            position = q0 + self.dt * np.cumsum(np.vstack([np.zeros_like(q0), velocity[1:]]),
-                                                axis=0)
-            if np.all(position >= self.q_min) and np.all(position <= self.q_max):
+            position, velocity = self._stop(q0, fraction)
+            if fraction == 1.0 or (self._inside(position) and (
+                    self.floor is None or self._inside(self._stop(q0, fraction,
+                                                                  self.floor)[0]))):
                 break
         self.fraction = fraction
         self.duration = self._traj.duration
@@ -110,8 +123,26 @@ class JointBrake:
         self._k = -1
         self.done = False
 
-    def _plan(self, fraction: float) -> None:
-        self._inp.max_acceleration = (fraction * self.a_max).tolist()
+    def _stop(self, q0: np.ndarray, fraction: float, acceleration: float | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """Positions and velocities of the stop at ``fraction`` of the jerk limits and
+        ``acceleration`` (default ``fraction``) of the acceleration limits, one row a tick."""
+        self._plan(fraction, acceleration)
+        n = int(np.ceil(self._traj.duration / self.dt)) + 2
+        velocity = np.array([self._traj.at_time(k * self.dt)[1] for k in range(n)])
+        velocity[-1] = 0.0
+        position = q0 + self.dt * np.cumsum(np.vstack([np.zeros_like(q0), velocity[1:]]),
+                                            axis=0)
+        if acceleration is not None:
+            self._plan(fraction)  # the trajectory kept is the stop's own
+        return position, velocity
+
+    def _inside(self, position: np.ndarray) -> bool:
+        return bool(np.all(position >= self.q_min) and np.all(position <= self.q_max))
+
+    def _plan(self, fraction: float, acceleration: float | None = None) -> None:
+        acceleration = fraction if acceleration is None else acceleration
+        self._inp.max_acceleration = (acceleration * self.a_max).tolist()
         self._inp.max_jerk = (fraction * self.j_max).tolist()
         try:
             self._otg.calculate(self._inp, self._traj)
@@ -132,4 +163,4 @@ class JointBrake:
         return self._q[k], self._dq[k], self._dq[min(k + 1, last)]
 
 
-__all__ = ["BRAKE_FRACTION", "JointBrake"]
+__all__ = ["BRAKE_FLOOR", "BRAKE_FRACTION", "JointBrake"]

@@ -55,7 +55,7 @@ import pinocchio as pin
 import qpsolvers
 
 from controllers.panda import PandaModel
-from executor.brake import BRAKE_FRACTION
+from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION
 from executor.disturbance import AccelerationObserver
 from executor.errors import SettingsError
 
@@ -159,7 +159,10 @@ class JointTorqueControl:
         headroom the planned stop leaves under the kept limits, half goes to the feedback that
         tracks it and half to the observer's residual ``z - w``, which passes outside the clip
         and grows while braking (the friction changes with the falling velocity faster than the
-        observer follows; docs/design.md, "Executor: gains for the realistic plant"). A stop
+        observer follows; docs/design.md, "Executor: gains for the realistic plant"). With an
+        observer, the side of the box its compensation ``z`` points to is narrowed by ``|z|``
+        on every tick (:meth:`_limited_acceleration`): what is sent, ``u + z``, stays within
+        the box, whatever the error of ``z`` (docs/design.md, "Executor: brake"). A stop
         planned at the full limits (``fraction`` 1: a position limit is near) keeps the box.
         Undone by :meth:`reset`.
         """
@@ -167,11 +170,15 @@ class JointTorqueControl:
         self.a_max, self._a = a_box.tolist(), a_box
         self._joints = [(a, *rest[1:]) for a, rest in zip(self.a_max, self._track[2],
                                                            strict=True)]
+        if self.observer is not None and fraction < 1.0:
+            self._sent_box = self.a_max
+            self._floor = np.minimum(a_box, BRAKE_FLOOR * self._limits_a).tolist()
 
     def reset(self, u: Sequence[float] | None = None) -> None:
         """Set the previous command (rad/s^2; default 0), zero :attr:`n_limited` and restore
         the tracking box (after :meth:`braking`)."""
         self.a_max, self._a, self._joints = self._track
+        self._sent_box: list[float] | None = None
         self.u = [0.0] * len(self.a_max) if u is None else [float(x) for x in u]
         self.sent = self.u
         self.n_limited = self.n_torque_limited = 0
@@ -214,8 +221,26 @@ class JointTorqueControl:
             if x != want:
                 limited = True
             u.append(x)
+        if self._sent_box is not None:
+            limited = self._within_sent_box(u) or limited
         previous, self.u = self.u, u
         return u, previous, limited
+
+    def _within_sent_box(self, u: list[float]) -> bool:
+        """While braking with an observer: cut ``u`` (in place) to the braking box narrowed by
+        ``|z|`` on both sides, ``z`` the observer's estimate of the last tick, but never below
+        :data:`executor.brake.BRAKE_FLOOR` of the limit (``floor``). Whether any was cut."""
+        cut = False
+        for j, (x, a, zj, floor) in enumerate(zip(u, self._sent_box, self.observer.z,
+                                                  self._floor, strict=True)):
+            hi = a - (zj if zj > 0.0 else -zj)
+            if hi < floor:
+                hi = floor
+            if x > hi:
+                u[j], cut = hi, True
+            elif x < -hi:
+                u[j], cut = -hi, True
+        return cut
 
     def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
                 dq_ref: Sequence[float], dq_next: Sequence[float]

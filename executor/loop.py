@@ -39,7 +39,7 @@ import pinocchio as pin
 
 from controllers.diffik import DiffIKController
 from controllers.errors import ControllerError
-from executor.brake import BRAKE_FRACTION, JointBrake
+from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION, JointBrake
 from executor.errors import ShapingError, SimulationError
 from executor.faults import CollisionGuard, Fault, Watchdog, as_fault
 from executor.interrupt import Interrupt
@@ -163,7 +163,11 @@ class ControlLoop:
         self.joints = JointTorqueControl(robot, settings.kp, settings.kd, dt,
                                          controller_friction(settings),
                                          controller_rate_limit(settings), observer, *margins)
-        self.brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, dt)
+        # With an observer the braking box narrows by its compensation, down to BRAKE_FLOOR:
+        # the brake checks that a stop that slow stays inside (docs/design.md, "Executor:
+        # brake").
+        self.brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, dt,
+                                None if observer is None else BRAKE_FLOOR)
         self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
         self._model, self._data, self._tcp = robot.model, robot.data, robot.tcp_frame_id
         self._motion = tcp_motion(robot)  # the record's TCP kinematics, a chunk at a time

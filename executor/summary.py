@@ -118,22 +118,38 @@ def limit_violations(log: RunLog, limits, cartesian, dt: float, rtol: float = 1e
     }
 
 
-def stop_ratios(log: RunLog, limits, dt: float) -> dict[str, float]:
+def stop_ratios(log: RunLog, limits, dt: float, delay_periods: int = 0) -> dict[str, float]:
     """Peaks over the braking ticks, each against its limit (<= 1 is within the limits).
 
     Position: ``max |q - centre| / half range``; velocity, acceleration, jerk (between
     consecutive braking ticks) and applied torque: ``max |x| / x_max``.
+
+    With a plant that delays its torque by ``delay_periods`` (``D``), the step of a log row
+    acts the torque computed ``D`` rows before it: the first ``D`` braking rows' accelerations
+    and torques are the last tracking commands' (docs/design.md, "Executor: brake"). They are
+    the brake's inheritance, not its commands: the acceleration and torque ratios start at the
+    row the brake's first torque acts in, the jerk at the change into it (the brake plans from
+    the last command), and ``stop_onset_joint_acc_peak_ratio`` reports the inherited rows on
+    their own (0 without a delay). Position and velocity count every braking row. Every row
+    stays in :func:`limit_violations`, which counts the whole run.
     """
     stop = log.phase_mask("stop")
+    own = stop.copy()
+    if delay_periods > 0 and stop.any():
+        first = int(np.argmax(stop))
+        own[first:first + delay_periods] = False
+    onset = stop & ~own
     q = log["q"][stop]
     centre, half = 0.5 * (limits.q_max + limits.q_min), 0.5 * (limits.q_max - limits.q_min)
-    pairs = stop[1:] & stop[:-1]
+    # Jerk pairs: both rows braking, the later one the brake's own.
+    pairs = stop[:-1] & own[1:]
     return {
         "stop_joint_pos_peak_ratio": _peak_ratio(q - centre, half),
         "stop_joint_vel_peak_ratio": _peak_ratio(log["dq"][stop], limits.v_max),
-        "stop_joint_acc_peak_ratio": _peak_ratio(log["ddq"][stop], limits.a_max),
+        "stop_joint_acc_peak_ratio": _peak_ratio(log["ddq"][own], limits.a_max),
         "stop_joint_jerk_peak_ratio": _peak_ratio(executed_jerk(log, dt)[pairs], limits.j_max),
-        "stop_torque_peak_ratio": _peak_ratio(log["tau"][stop], limits.tau_max),
+        "stop_torque_peak_ratio": _peak_ratio(log["tau"][own], limits.tau_max),
+        "stop_onset_joint_acc_peak_ratio": _peak_ratio(log["ddq"][onset], limits.a_max),
     }
 
 
@@ -266,7 +282,7 @@ def summarize(plan: Plan, settings: ExecutorSettings, setup: RunSetup | None, lo
         "n_limit_violations": int(sum(violations.values())),
         "limit_violations": violations,
         "stop_s": float(np.count_nonzero(stop) * dt),
-        **stop_ratios(log, lim, dt),
+        **stop_ratios(log, lim, dt, int(extra.get("plant", {}).get("delay_periods", 0))),
         "estimate_rms_rad": float(np.sqrt(np.mean(estimate_error**2))) if n else 0.0,
         "estimate_velocity_rms_rad_s": float(np.sqrt(np.mean((log["dq_est"] - log["dq"])**2)))
         if n else 0.0,

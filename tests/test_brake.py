@@ -8,9 +8,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from executor.brake import BRAKE_FRACTION, JointBrake
+from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION, JointBrake
 from executor.faults import Watchdog
 from executor.joint_control import JointTorqueControl
+from executor.noise_margin import noise_margins
+from executor.plants import PLANT_GAINS, controller_observer, controller_rate_limit, panda_plant
+from executor.sensing import make_estimator
+from executor.settings import ExecutorSettings
 from executor.sim import PandaSim
 
 DT = 1e-3
@@ -176,3 +180,146 @@ def test_brake_in_the_simulator_stays_within_all_limits(robot, data):
     assert np.all(qs >= lim.q_min) and np.all(qs <= lim.q_max)
     assert np.all(np.abs(taus) <= lim.tau_max)
     assert np.abs(dqs[-1]).max() < 1e-2  # at rest, up to the feedback settling
+
+
+def test_with_a_floor_the_stop_is_kept_only_if_the_floor_stop_also_fits():
+    """Closed form: from 2 rad/s at zero acceleration a stop at acceleration a and jerk j
+    covers v^2 / (2 a) + v a / (2 j) (v T / 2 with T = v / a + a / j). At 0.8 of 10 rad/s^2
+    and 5000 rad/s^3: 0.2516 rad; decelerating at BRAKE_FLOOR = 0.5 of the limit: 0.4003 rad.
+    With 0.3 rad to go the 0.8 stop fits and the floor's does not: with a floor the brake plans
+    at the full limits (whose box the joint control does not narrow); with 0.45 rad it keeps
+    0.8."""
+    a_max, j_max, v = np.array([10.0]), np.array([5000.0]), 2.0
+
+    def distance(a, j):
+        return v * v / (2 * a) + v * a / (2 * j)
+
+    assert distance(8.0, 4000.0) < 0.3 < distance(5.0, 4000.0) < 0.45
+    for room, floor, expected in ((0.3, None, BRAKE_FRACTION), (0.3, BRAKE_FLOOR, 1.0),
+                                  (0.45, BRAKE_FLOOR, BRAKE_FRACTION)):
+        brake = JointBrake(np.array([-1.0]), np.array([room]), a_max, j_max, DT, floor)
+        brake.start([0.0], [v], [0.0])
+        assert brake.fraction == expected, (room, floor)
+        # The stop kept is the fraction's own, whatever was checked on the way.
+        a, j = brake.fraction * a_max[0], brake.fraction * j_max[0]
+        assert brake.duration == pytest.approx(v / a + a / j, rel=1e-9)
+
+
+def _panda_stop(robot, j, upper, speed, gap, noise, seed, rest):
+    """The loop's parts on the realistic plant (identified dynamics, friction, delay, rate
+    limit; encoder noise and the Kalman filter for ``noise`` > 0; the observer and its
+    margins): joint ``j`` is driven toward a position limit under control (accelerating at a
+    third of its limit, then 80 ms at ``speed``), so the observer has the friction it meets,
+    and the brake starts where the watchdog just lets it through plus ``gap``. Returns the
+    plant's velocities after every step, the index of the step the brake's first torque acts
+    in, the positions and the brake's start velocity."""
+    settings = ExecutorSettings(plant="panda", measurement_noise_std=noise, seed=seed,
+                                plots=False)
+    lim = robot.limits
+    kp, kd = PLANT_GAINS["panda"]
+    sign = 1.0 if upper else -1.0
+    a_ramp, n_cruise = lim.a_max[j] / 3.0, 80
+    n_ramp = int(np.ceil(speed / (a_ramp * DT)))
+    ref_v = np.concatenate([np.minimum(np.arange(1, n_ramp + 1) * a_ramp * DT, speed),
+                            np.full(n_cruise, speed)]) * sign
+    travel = DT * np.cumsum(ref_v)
+    dog = Watchdog(lim, 0.02, DT, BRAKE_FRACTION)
+    reach = abs(dog.stop_position(j, 0.0, speed))
+    end = (lim.q_max[j] - reach - gap) if upper else (lim.q_min[j] + reach + gap)
+    q0 = lim.q_min + rest * (lim.q_max - lim.q_min)
+    q0[j] = end - travel[-1]
+    if not lim.q_min[j] < q0[j] < lim.q_max[j]:
+        return None
+    estimator = make_estimator(noise, settings.estimator_accel_std, DT,
+                               np.random.default_rng(seed))
+    observer = controller_observer(settings, robot, DT)
+    margins = noise_margins(noise, getattr(estimator, "gain", None), observer.time_constant,
+                            DT)
+    control = JointTorqueControl(robot, kp, kd, DT, None, controller_rate_limit(settings),
+                                 observer, *margins)
+    brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, DT, BRAKE_FLOOR)
+    with panda_plant(settings, robot) as plant:
+        plant.reset(q0.tolist())
+        q_true, dq_true = plant.state()
+        q, dq = estimator.reset(q_true, dq_true)
+        qs, dqs = [], []
+        q_ref = q0.copy()
+        for k in range(len(ref_v)):
+            dq_ref = np.zeros(7)
+            dq_ref[j] = ref_v[k]
+            dq_next = dq_ref.copy()
+            dq_next[j] = ref_v[min(k + 1, len(ref_v) - 1)]
+            _, _, tau, _ = control.command(q, dq, q_ref.tolist(), dq_ref.tolist(),
+                                           dq_next.tolist())
+            plant.step(tau)
+            q_ref = q_ref + dq_next * DT
+            q_true, dq_true = plant.state()
+            q, dq = estimator.observe(q_true, dq_true, control.sent)
+            qs.append(q_true)
+            dqs.append(dq_true)
+        first = len(dqs) + 1       # the step after the brake's first command (one period late)
+        brake.start(q, dq, control.u)
+        control.braking(brake.fraction)
+        start_speed = abs(dq_true[j])
+        for _ in range(int(brake.duration / DT) + 150):
+            q_ref_b, dq_ref_b, dq_next_b = brake.step()
+            _, _, tau, _ = control.command(q, dq, q_ref_b, dq_ref_b, dq_next_b)
+            plant.step(tau)
+            q_true, dq_true = plant.state()
+            q, dq = estimator.observe(q_true, dq_true, control.sent)
+            qs.append(q_true)
+            dqs.append(dq_true)
+    return np.array(qs), np.array(dqs), first, start_speed
+
+
+def _assert_panda_stop_within_limits(robot, out):
+    lim = robot.limits
+    qs, dqs, first, start_speed = out
+    ddq = np.diff(dqs, axis=0) / DT            # row k: the step after the state k
+    own = ddq[first - 1:]
+    jerk = np.diff(ddq[first - 2:], axis=0) / DT
+    tol = 1 + 1e-5
+    assert np.all(np.abs(own) <= lim.a_max * tol), np.abs(own).max(axis=0) / lim.a_max
+    assert np.all(np.abs(jerk) <= lim.j_max * tol), np.abs(jerk).max(axis=0) / lim.j_max
+    assert np.all(np.abs(dqs) <= np.maximum(lim.v_max, start_speed) * tol)
+    assert np.all(qs >= lim.q_min) and np.all(qs <= lim.q_max)
+    # Not "at rest within 150 ms": measured, joint 1 of an outstretched arm under the
+    # torque-rate limit overshoots its stop and swings back (0.26 rad/s left after 0.2 s;
+    # docs/design.md, "Executor: brake"). It does slow down.
+    assert np.abs(dqs[-1]).max() < max(0.5 * start_speed, 0.02)
+
+
+@settings(max_examples=16, deadline=None, derandomize=True, database=None)
+@given(data=st.data(), noise=st.sampled_from([0.0, 1e-4, 1e-3]))
+def test_brake_on_the_realistic_plant_from_states_near_every_limit(robot, data, noise):
+    """The executed motion on the panda plant (the default a user gets), with and without
+    encoder noise: from a joint moving toward either position limit at any speed, placed where
+    the watchdog just lets it through plus up to 0.4 rad, the brake keeps the plant's
+    positions, velocities, accelerations and jerks (velocity differences, from the step the
+    brake's first torque acts in) within the limits."""
+    lim = robot.limits
+    j = data.draw(st.integers(0, 6))
+    upper = data.draw(st.booleans())
+    speed = data.draw(st.floats(0.05, 0.95)) * lim.v_max[j]
+    gap = data.draw(st.floats(0.0, 0.4))
+    rest = np.array([data.draw(st.floats(0.2, 0.8)) for _ in range(7)])
+    out = _panda_stop(robot, j, upper, speed, gap, noise, data.draw(st.integers(0, 99)), rest)
+    if out is not None:
+        _assert_panda_stop_within_limits(robot, out)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="open: at 3 mrad of encoder noise the wrist's executed jerk exceeds "
+                          "its limit by up to 10 % (docs/design.md, 'Executor: brake')")
+def test_brake_on_the_realistic_plant_at_three_milliradians(robot):
+    """Joint 7 driven toward its lower limit (asked 1.76 rad/s, reached 0.28 under the
+    narrowed boxes), 3e-3 rad of noise: measured 1.096 x the jerk limit on joint 7 (the
+    observer's residual as the velocity falls through the friction's steep part). A strict
+    xfail: it fails the day the brake keeps the limit here."""
+    lim = robot.limits
+    rest = np.array([0.385, 0.437, 0.765, 0.321, 0.793, 0.655, 0.416])
+    out = _panda_stop(robot, 6, False, 0.6743 * lim.v_max[6], 0.2086, 3e-3, 86, rest)
+    qs, dqs, first, _ = out
+    ddq = np.diff(dqs, axis=0) / DT
+    assert np.all(np.abs(ddq[first - 1:]) <= lim.a_max)         # the acceleration holds
+    _assert_panda_stop_within_limits(robot, out)

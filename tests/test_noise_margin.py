@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from executor.brake import BRAKE_FRACTION
+from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION
 from executor.disturbance import OBSERVER_TIME_CONSTANT_S, AccelerationObserver
 from executor.errors import SettingsError
 from executor.joint_control import BRAKE_HEADROOM, COMMAND_MARGIN, JointTorqueControl
@@ -138,3 +138,33 @@ def test_braking_narrows_the_box_to_the_stop_plus_half_its_headroom(robot, margi
     control.braking(BRAKE_FRACTION)
     control.reset()
     np.testing.assert_allclose(np.abs(_commands(control)).max(axis=0), tracking, rtol=1e-12)
+
+
+@pytest.mark.parametrize("fraction", [BRAKE_FRACTION, 1.0])
+def test_braking_with_an_observer_narrows_the_box_by_its_compensation(robot, fraction):
+    """With an observer, while braking below the full limits, the box of ``u`` is the braking
+    box less ``|z|`` on both sides, never below ``BRAKE_FLOOR`` of the limit: ``u + z`` stays
+    in the box wherever ``|z|`` leaves room. An observer with an endless time constant keeps
+    the ``z`` set (its update moves it by 1e-12 of the deficit); the box is computed here from
+    the limits."""
+    lim, keep = robot.limits, 1.0 - COMMAND_MARGIN
+    observer = AccelerationObserver(DT, [1e9] * 7, time_constant=1e9, delay_periods=1)
+    control = JointTorqueControl(robot, 2500.0, 100.0, DT, observer=observer)
+    z = np.array([0.5, -2.0, 4.0, -6.0, 1.0, -12.0, 0.0])
+    control.braking(fraction)
+    observer.z = z.tolist()
+    u = _commands(control)
+    box = np.minimum(keep * lim.a_max, (BRAKE_FRACTION + BRAKE_HEADROOM) * lim.a_max)
+    if fraction == 1.0:       # a stop at the full limits keeps the tracking box
+        expected = keep * lim.a_max
+    else:
+        expected = np.maximum(box - np.abs(z), np.minimum(box, BRAKE_FLOOR * lim.a_max))
+    np.testing.assert_allclose(np.abs(u).max(axis=0), expected, rtol=1e-6)
+    if fraction < 1.0:
+        room = box - np.abs(z) >= BRAKE_FLOOR * lim.a_max
+        assert np.all(np.abs(u + z)[:, room] <= box[room] * (1 + 1e-6))
+        assert not room[5]    # joint 6: |z| = 12 of a 17.8 box: held at the floor, 10
+    control.reset()
+    observer.z = z.tolist()
+    np.testing.assert_allclose(np.abs(_commands(control)).max(axis=0), keep * lim.a_max,
+                               rtol=1e-6)

@@ -42,6 +42,17 @@ def test_stop_ratios_and_limit_counts_by_hand(robot):
     assert ratios["stop_joint_vel_peak_ratio"] == pytest.approx(0.9)
     assert ratios["stop_torque_peak_ratio"] == pytest.approx(0.6)
     assert ratios["stop_joint_pos_peak_ratio"] == pytest.approx(1.0)
+    assert ratios["stop_onset_joint_acc_peak_ratio"] == 0.0
+    # One period of delay: row 3's acceleration is the last tracking torque's (reported on its
+    # own), the jerk into row 4 (the brake's first torque) is the brake's.
+    delayed = stop_ratios(rec.log(), lim, dt, delay_periods=1)
+    assert delayed["stop_joint_acc_peak_ratio"] == pytest.approx(0.25)
+    assert delayed["stop_onset_joint_acc_peak_ratio"] == pytest.approx(0.5)
+    assert delayed["stop_joint_jerk_peak_ratio"] == ratios["stop_joint_jerk_peak_ratio"]
+    assert delayed["stop_torque_peak_ratio"] == pytest.approx(0.6)
+    rec.tau[3, 2] = 0.9 * lim.tau_max[2]          # in the inherited row only
+    assert stop_ratios(rec.log(), lim, dt, 1)["stop_torque_peak_ratio"] == pytest.approx(0.6)
+    assert stop_ratios(rec.log(), lim, dt)["stop_torque_peak_ratio"] == pytest.approx(0.9)
     from executor.limits import CartesianLimits
 
     counts = limit_violations(rec.log(), lim, CartesianLimits(1.7, 13.0, 6500.0), dt)
