@@ -56,6 +56,7 @@ from controllers.errors import QPError, QPInfeasibleError  # noqa: E402
 from controllers.panda import PandaModel  # noqa: E402
 from executor import ExecutorSettings, Plan, execute, load_plan  # noqa: E402
 from executor.errors import PlanError  # noqa: E402
+from executor.plant_fused import FusedPandaPlant  # noqa: E402
 from executor.runfolder import foreign_files, read_manifest, staging_path  # noqa: E402
 from executor.sim import PandaSim  # noqa: E402
 from executor.status import FAULTS  # noqa: E402
@@ -168,15 +169,22 @@ def injected(kind: str, rng: np.random.Generator):
             stack.enter_context(mock.patch.object(execution_module, "FusedDiffIKController",
                                                   Failing))
         elif kind == "sigint":
-            step = PandaSim.step
-
-            def stepping(self, torques):
-                if self.n_steps == at:
-                    os.kill(os.getpid(), signal.SIGINT)
-                return step(self, torques)
-
-            stack.enter_context(mock.patch.object(PandaSim, "step", stepping))
+            # Every plant's own step: the panda preset's fused step does not call PandaSim's
+            # (patching that alone never sent the signal on the realistic plant).
+            for cls in (PandaSim, FusedPandaPlant):
+                stack.enter_context(mock.patch.object(cls, "step", _signalling(cls.step, at)))
         yield
+
+
+def _signalling(step, at: int):
+    """``step`` that sends this process SIGINT before the plant's step number ``at``."""
+
+    def stepping(self, torques):
+        if self.n_steps == at:
+            os.kill(os.getpid(), signal.SIGINT)
+        return step(self, torques)
+
+    return stepping
 
 
 def run_case(case: dict, root: str) -> dict:
