@@ -160,9 +160,10 @@ class JointTorqueControl:
         tracks it and half to the observer's residual ``z - w``, which passes outside the clip
         and grows while braking (the friction changes with the falling velocity faster than the
         observer follows; docs/design.md, "Executor: gains for the realistic plant"). With an
-        observer, the side of the box its compensation ``z`` points to is narrowed by ``|z|``
-        on every tick (:meth:`_limited_acceleration`): what is sent, ``u + z``, stays within
-        the box, whatever the error of ``z`` (docs/design.md, "Executor: brake"). A stop
+        observer, the box is narrowed by the observer's ``|z|`` on both sides on every tick, not
+        below :data:`executor.brake.BRAKE_FLOOR` of the limits (:meth:`_within_sent_box`), so
+        that what is sent, ``u + z``, stays within the box while ``|z|`` leaves room above the
+        floor (docs/design.md, "Executor: brake"). A stop
         planned at the full limits (``fraction`` 1: a position limit is near) keeps the box.
         Undone by :meth:`reset`.
         """
