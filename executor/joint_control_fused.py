@@ -1,24 +1,34 @@
 """The joint control's per-tick fast path: :class:`JointTorqueControl` with fewer conversions.
 
-:class:`FusedJointTorqueControl` computes what :meth:`JointTorqueControl.command` computes, bit
-for bit (tests/test_joint_control_fused.py holds every output and the state after each tick
-equal on random ticks through every limit, and whole panda runs with and without encoder
-noise equal in every log array), with the work per tick cut where it was measured
-(docs/design.md, "Executor: the realistic plant", "Cost"):
+:class:`FusedJointTorqueControl` computes what :meth:`JointTorqueControl.command` computes
+(tests/test_joint_control_fused.py holds every output and the state after each tick equal on
+random ticks through every limit, and whole panda runs with and without encoder noise equal in
+every log array), with the work per tick cut where it was measured (docs/design.md,
+"Executor: the realistic plant", "Cost"):
 
-* the mass matrix is symmetrized in crba's own result (a fresh array: not copied again) by a
-  flat gather of its upper triangle into the lower one (index arrays made once) instead of a
-  two-dimensional fancy index;
-* the observer's estimate, its bound (``M z`` by the same NumPy product, the largest
-  ``|(M z)_j| / d_max_j`` by :func:`max` over ``map``, no generator) and the record
-  of the sent acceleration run inline on the observer's state, without the copies of the
-  list the plain methods make;
+* the observer's bound takes the compensating torque ``M(q) z`` from one RNEA of a copy of
+  the model without gravity, at zero velocity and the acceleration ``z`` (RNEA is linear in
+  the acceleration: that is ``M(q) z`` exactly, in exact arithmetic), instead of the mass
+  matrix (crba), its symmetrization and a matrix product: one call instead of three, about
+  10 µs per tick in the loop. The sum is taken in another order, so ``M z`` differs from the
+  plain class's by rounding (measured below 3e-15 relative); it only decides whether the
+  bound binds and, when it does, the factor ``z`` is scaled back by. Ticks at which the bound
+  does not bind are bit-identical; where it binds, the results agree to 1e-12 (tested), and
+  whole runs in which it never binds stay bit-identical;
+* the mass matrix, where the torque QP needs it (:meth:`JointTorqueControl._within_torque`,
+  only on ticks the torque limits cut), is symmetrized in crba's own result (a fresh array:
+  not copied again) by a flat gather of its upper triangle into the lower one (index arrays
+  made once) instead of a two-dimensional fancy index;
+* the observer's estimate, its bound (the largest ``|(M z)_j| / d_max_j`` by :func:`max`
+  over ``map``, no generator) and the record of the sent acceleration run inline on the
+  observer's state, without the copies of the list the plain methods make;
 * the torque box (with the rate limit, the limits' negatives made once) and the clip of the
   torque to it are one loop, which also notes whether the clip cut anything: the torque QP
   (:meth:`JointTorqueControl._within_torque`, shared) runs only on such ticks, as before.
 
-The plain class stays the reference: the fused one changes nothing but where the arithmetic
-is done, and every float operation is the same one on the same operands.
+The plain class stays the reference: but for ``M z`` above, the fused one changes nothing but
+where the arithmetic is done, and every float operation is the same one on the same operands.
+The model is read at construction (its gravity-free copy): build a new control for another.
 """
 
 from __future__ import annotations
@@ -51,6 +61,11 @@ class FusedJointTorqueControl(JointTorqueControl):
         self._upper_flat = cols * n + rows
         self._neg_tau_max = [-x for x in self.tau_max]
         self._free_box = (self._neg_tau_max, self.tau_max)
+        # M(q) z = RNEA(q, 0, z) without gravity (module docstring).
+        inertial = self.model.copy()
+        inertial.gravity = pin.Motion.Zero()
+        self._inertial, self._inertial_data = inertial, inertial.createData()
+        self._at_rest = np.zeros(n)
 
     def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
                 dq_ref: Sequence[float], dq_next: Sequence[float]
@@ -64,7 +79,7 @@ class FusedJointTorqueControl(JointTorqueControl):
             M = z = None
             c = u
         else:
-            M, z = self._estimate(q_arr, dq)
+            M, z = None, self._estimate(q_arr, dq)  # M: made by the torque QP if it runs
             c = [a + b for a, b in zip(u, z, strict=False)]
         tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
         tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
@@ -83,7 +98,8 @@ class FusedJointTorqueControl(JointTorqueControl):
         if observer is not None:
             # c is a fresh list nothing mutates: recorded as it is (the plain class copies it).
             observer._sent.append(c)
-        if self._dtau is not None and all(map(_isfinite, tau)):
+        # A finite sum means finite elements; only a non-finite one needs the element test.
+        if self._dtau is not None and (_isfinite(sum(tau)) or all(map(_isfinite, tau))):
             self._tau_prev = tau
         self.n_limited += limited
         return u, tau_cmd, tau, limited
@@ -97,11 +113,10 @@ class FusedJointTorqueControl(JointTorqueControl):
         flat[self._lower_flat] = flat[self._upper_flat]
         return M
 
-    def _estimate(self, q: np.ndarray, dq: Sequence[float]) -> tuple[np.ndarray, list[float]]:
-        """``M(q)`` and the observer's estimate at the velocity ``dq``: what
+    def _estimate(self, q: np.ndarray, dq: Sequence[float]) -> list[float]:
+        """The observer's estimate at ``q`` and the velocity ``dq``: what
         :meth:`executor.disturbance.AccelerationObserver.update` does, on the observer's state,
-        its bound inline (same operations: ``M @ z`` by NumPy, then the largest ratio)."""
-        M = self._inertia(q)
+        its bound inline on ``M(q) z`` from RNEA (module docstring)."""
         observer = self.observer
         history = observer._sent
         if observer._dq is not None and len(history) == history.maxlen:
@@ -109,7 +124,8 @@ class FusedJointTorqueControl(JointTorqueControl):
             z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
                  for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
                                            strict=False)]
-            torque = (M @ _array(z)).tolist()
+            torque = _rnea(self._inertial, self._inertial_data, q, self._at_rest,
+                           _array(z)).tolist()
             # The plain bound's max over the same ratios, in the same order, without a
             # generator frame per element.
             excess = max(map(truediv, map(abs, torque), observer.d_max))
@@ -118,7 +134,7 @@ class FusedJointTorqueControl(JointTorqueControl):
                 observer.n_bounded += 1
             observer.z = z
         observer._dq = dq
-        return M, observer.z
+        return observer.z
 
     def _clip_torque(self, tau_cmd: list[float]) -> tuple[list[float], bool]:
         """``tau_cmd`` clipped to this tick's torque box (:meth:`_torque_box`, fused) and

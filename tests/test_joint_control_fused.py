@@ -1,5 +1,10 @@
-"""The joint control's fast path against the plain class: bit for bit, tick by tick and over
-whole runs on the realistic plant, with and without encoder noise (docs/design.md, "Cost")."""
+"""The joint control's fast path against the plain class, tick by tick and over whole runs on
+the realistic plant, with and without encoder noise (docs/design.md, "Cost").
+
+Bit for bit, but where the observer's bound binds: there the fast path's ``M z`` (one RNEA
+without gravity) differs from the plain class's ``M @ z`` by rounding, and so does the factor
+``z`` is scaled back by; from such a tick on the two agree to :data:`RTOL` (the discrete
+outcomes, which joints and ticks are cut and bounded, exactly)."""
 
 from __future__ import annotations
 
@@ -18,11 +23,32 @@ from executor.settings import ExecutorSettings
 from tests.executor_helpers import CIRCLE, TABLE_TOUCH
 
 DT = 1e-3
+#: Agreement after a tick at which the observer's bound binds, relative to ``|x| + 1``: ``M z``
+#: differs by rounding (below 3e-15 relative, measured; 5e-15 on the ticks' outputs), and on
+#: ticks the torque limits cut the torque QP's solution moves by the conditioning of ``M``
+#: (its constraints) on top: 2.3e-10 measured over these ticks.
+RTOL, RTOL_TORQUE_QP = 1e-13, 1e-8
 
 
 def _bits(x) -> bytes:
     """The exact bytes of a float sequence (distinguishes -0.0 from 0.0, equal NaNs equal)."""
     return np.asarray(x, dtype=float).tobytes()
+
+
+def _floats(control: JointTorqueControl, out) -> list:
+    """The float outputs and state of a tick, for a comparison to a tolerance."""
+    obs = control.observer
+    return [np.asarray(x, dtype=float) for x in (
+        *out[:3], control.u, control.sent,
+        [] if control._tau_prev is None else control._tau_prev, control.a_max,
+        *(() if obs is None else (obs.z, *obs._sent, [] if obs._dq is None else obs._dq)))]
+
+
+def _counts(control: JointTorqueControl, out) -> tuple:
+    """The discrete outcomes of a tick: exactly equal in both."""
+    obs = control.observer
+    return (out[3], control.n_limited, control.n_torque_limited, control._tau_prev is None,
+            None if obs is None else (obs.n_bounded, len(obs._sent), obs._dq is None))
 
 
 def _state(control: JointTorqueControl) -> tuple:
@@ -74,10 +100,13 @@ CONFIGS = {
 
 
 @pytest.mark.parametrize("name", CONFIGS)
-def test_the_fast_path_is_the_plain_control_bit_for_bit(robot, name):
+def test_the_fast_path_is_the_plain_control(robot, name):
+    """Bit for bit until the observer's bound first binds, to :data:`RTOL` from then on."""
     plain, fused = _pair(robot, **CONFIGS[name])
     rng = np.random.default_rng(7)
     seen = {"limited": 0, "torque": 0, "bounded": 0}
+    exact, worst = True, 0.0
+    rtol = RTOL if CONFIGS[name]["rate"] is None else RTOL_TORQUE_QP
     for k, tick in enumerate(_ticks(robot, rng, 600)):
         if k % 150 == 149:
             for control in (plain, fused):
@@ -88,19 +117,50 @@ def test_the_fast_path_is_the_plain_control_bit_for_bit(robot, name):
         torque_before = plain.n_torque_limited
         bounded_before = 0 if plain.observer is None else plain.observer.n_bounded
         a, b = plain.command(*tick), fused.command(*tick)
-        assert (_bits(a[0]), _bits(a[1]), _bits(a[2]), a[3]) == (
-            _bits(b[0]), _bits(b[1]), _bits(b[2]), b[3]), k
-        assert _state(plain) == _state(fused), k
+        exact = exact and not (plain.observer is not None
+                               and plain.observer.n_bounded > bounded_before)
+        if exact:
+            assert (_bits(a[0]), _bits(a[1]), _bits(a[2]), a[3]) == (
+                _bits(b[0]), _bits(b[1]), _bits(b[2]), b[3]), k
+            assert _state(plain) == _state(fused), k
+        else:
+            assert _counts(plain, a) == _counts(fused, b), k
+            for x, y in zip(_floats(plain, a), _floats(fused, b), strict=True):
+                same = (x == y) | (np.isnan(x) & np.isnan(y))  # infinities, NaNs
+                error = np.where(same, 0.0, np.abs(y - x) / (np.abs(x) + 1.0))
+                assert np.all(error <= rtol), k
+                worst = max(worst, float(np.max(error, initial=0.0)))
         seen["limited"] += a[3]
         seen["torque"] += plain.n_torque_limited > torque_before
         seen["bounded"] += plain.observer is not None and plain.observer.n_bounded > bounded_before
     # The random ticks reached the branches compared.
-    print(name, seen)
+    print(name, seen, "largest difference after a bound:", worst)
     assert seen["limited"] > 100
     if CONFIGS[name]["rate"] is not None:
         assert seen["torque"] > 10
     if CONFIGS[name]["observer"]:
         assert seen["bounded"] > 10
+
+
+def test_the_compensating_torque_is_the_mass_matrix_times_z(robot):
+    """The fast path's ``M(q) z`` (RNEA without gravity at rest) against crba's symmetric
+    mass matrix times ``z``, at random configurations and estimates, and columns of M."""
+    _, fused = _pair(robot, observer=True, rate=1000.0, friction=False)
+    rng = np.random.default_rng(5)
+    lim = robot.limits
+    for _ in range(200):
+        q = rng.uniform(lim.q_min, lim.q_max)
+        z = rng.normal(0.0, 10.0, 7) * rng.choice([1e-3, 1.0, 1e3])
+        M = fused._inertia(q)
+        got = pin.rnea(fused._inertial, fused._inertial_data, q, fused._at_rest, z)
+        assert np.max(np.abs(got - M @ z)) <= 1e-14 * np.max(np.abs(M) @ np.abs(z))
+        k = rng.integers(7)
+        column = pin.rnea(fused._inertial, fused._inertial_data, q, fused._at_rest,
+                          np.eye(7)[k])
+        np.testing.assert_allclose(column, M[:, k], rtol=1e-13, atol=1e-15)
+    # The gravity-free copy is the controller's model but for gravity.
+    assert np.linalg.norm(robot.model.gravity.linear) > 9.0
+    assert np.linalg.norm(fused._inertial.gravity.linear) == 0.0
 
 
 def test_the_mass_matrix_is_the_plain_one_and_crba_returns_a_fresh_array(robot):
