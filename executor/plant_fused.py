@@ -10,6 +10,9 @@ step and on whole runs, in ``tests/test_plant_fused.py``):
   passes with ``zip(..., strict=True)`` (the lengths are checked once, on the command);
 - the constants are precomputed: ``-tau_max`` and ``-alpha`` (negation is exact, so
   ``exp((-alpha) (qd + phi))`` is the plain law's ``exp(-alpha (qd + phi))`` to the bit);
+- the joint state is read by ``getJointStates`` directly (the call of
+  :meth:`executor.sim.PandaSim.state`), not through the plain plant's override and the base
+  method: one frame less per tick, about 3 µs of the loop's tick (measured);
 - the joint torques go to PyBullet directly (``setJointMotorControlArray`` and
   ``stepSimulation``, the calls of :meth:`executor.sim.PandaSim.step`) without the second
   validation of the net torque; only a non-finite sum sends it through
@@ -34,6 +37,7 @@ from executor.sim import PandaSim, SceneBox
 
 _exp, _isfinite = math.exp, math.isfinite
 _set_motors, _step_simulation = pb.setJointMotorControlArray, pb.stepSimulation
+_joint_states = pb.getJointStates
 _TORQUE_CONTROL = pb.TORQUE_CONTROL
 
 
@@ -54,6 +58,13 @@ class FusedPandaPlant(PandaPlant):
         a, phi, alpha, offset = self.friction.per_joint()
         self._neg_tau_max = [-m for m in self._tau_max_list]
         self._gaz = (a, phi, [-x for x in alpha], offset)
+
+    def state(self) -> tuple[list[float], list[float]]:
+        """As :meth:`executor.plant_panda.PandaPlant.state`: the joint state, the velocity kept
+        for the next step's friction; PyBullet called directly."""
+        states = _joint_states(self.body, self.joint_indices, physicsClientId=self._cid)
+        dq = self._dq = [s[1] for s in states]
+        return [s[0] for s in states], dq
 
     def step(self, torques: np.ndarray | Sequence[float]) -> list[float]:
         """As :meth:`executor.plant_panda.PandaPlant.step` (bit-identical), in one pass."""

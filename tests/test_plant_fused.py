@@ -81,6 +81,7 @@ def test_the_fused_step_is_the_plain_step_bit_for_bit(robot, mismatch):
                 if k % 5:  # else the next step reads the velocity itself
                     state = plain.state()
                     assert fused.state() == state
+                    assert fused._dq == plain._dq == state[1]  # kept for the friction
                     q, dq = np.array(state[0]), np.array(state[1])
             assert plain.state() == fused.state()
             assert plain.n_steps == fused.n_steps
