@@ -30,7 +30,8 @@ preempting this one do not inflate.
   joint control are wrapped in timers: plant (step and readout), QP
   (:class:`~controllers.FusedDiffIKController`), ruckig, joint control
   (the loop's class; of it, the disturbance observer's
-  estimate with its mass matrix, and the torque-limit QP of the ticks that need it) and the
+  estimate with its compensating torque ``M z``, from the mass matrix in the plain class, and
+  the torque-limit QP of the ticks that need it) and the
   rest (kinematics for the watchdog, recording, estimation, bookkeeping and the record's
   completion), in µs of process CPU time per tick (means, so that they add up to the run's
   CPU time: on the shared machine wall-clock parts mostly measure preemption). Each timed call
@@ -231,7 +232,7 @@ def tick_split(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
     execution_module.CartesianShaper = _timed(CartesianShaper, "advance", bucket, "ruckig")
     joints = _timed(saved[3], "command", bucket, "joints")
     update = AccelerationObserver.update
-    if hasattr(joints, "_estimate"):  # the fast path: mass matrix and estimate in one method
+    if hasattr(joints, "_estimate"):  # the fast path: the estimate and its M z in one method
         joints = _timed(joints, "_estimate", bucket, "observer")
     else:                             # the plain class: the mass matrix, the observer's update
         joints = _timed(joints, "_inertia", bucket, "observer")
