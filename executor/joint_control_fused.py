@@ -61,16 +61,18 @@ class FusedJointTorqueControl(JointTorqueControl):
         self._upper_flat = cols * n + rows
         self._neg_tau_max = [-x for x in self.tau_max]
         self._free_box = (self._neg_tau_max, self.tau_max)
-        # M(q) z = RNEA(q, 0, z) without gravity (module docstring).
-        inertial = self.model.copy()
-        inertial.gravity = pin.Motion.Zero()
-        self._inertial, self._inertial_data = inertial, inertial.createData()
-        self._at_rest = np.zeros(n)
+        if self.observer is not None:
+            # M(q) z = RNEA(q, 0, z) without gravity (module docstring).
+            inertial = self.model.copy()
+            inertial.gravity = pin.Motion.Zero()
+            self._inertial, self._inertial_data = inertial, inertial.createData()
+            self._at_rest = np.zeros(n)
 
     def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
                 dq_ref: Sequence[float], dq_next: Sequence[float]
                 ) -> tuple[list[float], list[float], list[float], bool]:
-        """:meth:`executor.joint_control.JointTorqueControl.command`, bit for bit."""
+        """:meth:`executor.joint_control.JointTorqueControl.command`: bit for bit, but where
+        the observer's bound binds (module docstring)."""
         u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next)
         q_arr, dq_arr = _array(q), _array(dq)
         ff = None if self.friction is None else self.friction.torque(dq_next)
