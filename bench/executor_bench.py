@@ -30,8 +30,9 @@ preempting this one do not inflate.
   joint control are wrapped in timers: plant (step and readout), QP
   (:class:`~controllers.FusedDiffIKController`), ruckig, joint control
   (the loop's class; of it, the disturbance observer's
-  estimate with its compensating torque ``M z``, from the mass matrix in the plain class, and
-  the torque-limit QP of the ticks that need it) and the
+  estimate with the mass matrix of its bound, timed on the plain class only: ``null`` for the
+  fast path, which runs it inline, see ``--joint-control plain``; and the torque-limit QP of
+  the ticks that need it) and the
   rest (kinematics for the watchdog, recording, estimation, bookkeeping and the record's
   completion), in µs of process CPU time per tick (means, so that they add up to the run's
   CPU time: on the shared machine wall-clock parts mostly measure preemption). Each timed call
@@ -232,9 +233,9 @@ def tick_split(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
     execution_module.CartesianShaper = _timed(CartesianShaper, "advance", bucket, "ruckig")
     joints = _timed(saved[3], "command", bucket, "joints")
     update = AccelerationObserver.update
-    if hasattr(joints, "_estimate"):  # the fast path: the estimate and its M z in one method
-        joints = _timed(joints, "_estimate", bucket, "observer")
-    else:                             # the plain class: the mass matrix, the observer's update
+    # The fast path runs the observer inline in its command: not timed apart (null).
+    inline = saved[3] is not JointTorqueControl
+    if not inline:  # the plain class: the mass matrix, the observer's update
         joints = _timed(joints, "_inertia", bucket, "observer")
         AccelerationObserver.update = _timed(AccelerationObserver, "update", bucket,
                                              "observer").update
@@ -252,7 +253,7 @@ def tick_split(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
     return {"sim_step_us": round(per_tick["sim"], 2), "qp_us": round(per_tick["qp"], 2),
             "ruckig_us": round(per_tick["ruckig"], 2),
             "joint_control_us": round(per_tick["joints"], 2),
-            "joint_control_observer_us": round(per_tick["observer"], 2),
+            "joint_control_observer_us": None if inline else round(per_tick["observer"], 2),
             "joint_control_torque_qp_us": round(per_tick["torque_qp"], 2),
             "rest_us": round(total - outer, 2), "loop_tick_cpu_us": round(total, 2)}
 

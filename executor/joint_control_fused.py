@@ -20,8 +20,9 @@ every log array), with the work per tick cut where it was measured (docs/design.
   not copied again) by a flat gather of its upper triangle into the lower one (index arrays
   made once) instead of a two-dimensional fancy index;
 * the observer's estimate, its bound (the largest ``|(M z)_j| / d_max_j`` by :func:`max`
-  over ``map``, no generator) and the record of the sent acceleration run inline on the
-  observer's state, without the copies of the list the plain methods make;
+  over ``map``, no generator), ``u + z`` (one NumPy sum into the array RNEA takes) and the
+  record of the sent acceleration run inline in :meth:`~FusedJointTorqueControl.command` on
+  the observer's state, without the copies of the list the plain methods make;
 * the torque box (with the rate limit, the limits' negatives made once) and the clip of the
   torque to it are one loop, which also notes whether the clip cut anything: the torque QP
   (:meth:`JointTorqueControl._within_torque`, shared) runs only on such ticks, as before.
@@ -77,13 +78,39 @@ class FusedJointTorqueControl(JointTorqueControl):
         q_arr, dq_arr = _array(q), _array(dq)
         ff = None if self.friction is None else self.friction.torque(dq_next)
         observer = self.observer
+        M = None  # with an observer, made by the torque QP if it runs (module docstring)
         if observer is None:
-            M = z = None
+            z = None
             c = u
+            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
         else:
-            M, z = None, self._estimate(q_arr, dq)  # M: made by the torque QP if it runs
-            c = [a + b for a, b in zip(u, z, strict=False)]
-        tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
+            # The observer's update (AccelerationObserver.update) on its state, inline: a
+            # method call here measured at 1-6 us of the loop's tick.
+            history = observer._sent
+            if observer._dq is not None and len(history) == history.maxlen:
+                inv_dt, beta = 1.0 / observer.dt, observer._beta
+                z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
+                     for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
+                                               strict=False)]
+                z_arr = _array(z)
+                # The bound on M(q) z from RNEA; the plain bound's max over the same ratios,
+                # in the same order, without a generator frame per element.
+                torque = _rnea(self._inertial, self._inertial_data, q_arr, self._at_rest,
+                               z_arr).tolist()
+                excess = max(map(truediv, map(abs, torque), observer.d_max))
+                if excess > 1.0:
+                    z = [zj / excess for zj in z]
+                    z_arr = _array(z)
+                    observer.n_bounded += 1
+                observer.z = z
+            else:
+                z = observer.z
+                z_arr = _array(z)
+            observer._dq = dq
+            c_arr = _array(u)
+            c_arr += z_arr  # u + z, element by element (the same IEEE sums)
+            c = c_arr.tolist()
+            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, c_arr)
         tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
         tau, cut = self._clip_torque(tau_cmd)
         if cut and all(map(_isfinite, tau_cmd)):
@@ -114,29 +141,6 @@ class FusedJointTorqueControl(JointTorqueControl):
         flat = M.reshape(-1)
         flat[self._lower_flat] = flat[self._upper_flat]
         return M
-
-    def _estimate(self, q: np.ndarray, dq: Sequence[float]) -> list[float]:
-        """The observer's estimate at ``q`` and the velocity ``dq``: what
-        :meth:`executor.disturbance.AccelerationObserver.update` does, on the observer's state,
-        its bound inline on ``M(q) z`` from RNEA (module docstring)."""
-        observer = self.observer
-        history = observer._sent
-        if observer._dq is not None and len(history) == history.maxlen:
-            inv_dt, beta = 1.0 / observer.dt, observer._beta
-            z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
-                 for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
-                                           strict=False)]
-            torque = _rnea(self._inertial, self._inertial_data, q, self._at_rest,
-                           _array(z)).tolist()
-            # The plain bound's max over the same ratios, in the same order, without a
-            # generator frame per element.
-            excess = max(map(truediv, map(abs, torque), observer.d_max))
-            if excess > 1.0:
-                z = [zj / excess for zj in z]
-                observer.n_bounded += 1
-            observer.z = z
-        observer._dq = dq
-        return observer.z
 
     def _clip_torque(self, tau_cmd: list[float]) -> tuple[list[float], bool]:
         """``tau_cmd`` clipped to this tick's torque box (:meth:`_torque_box`, fused) and
