@@ -353,7 +353,7 @@ def _main(args: argparse.Namespace) -> dict:
         "tick_split_us": split,
         "panda_tick_split_us": panda_split,
         "split_vs_sim_step_ratio": {key.removesuffix("_us"): round(value / baseline_us, 3)
-                                    for key, value in split.items()},
+                                    for key, value in split.items() if value is not None},
         "tracking_rms_mm": round(s["tracking_rms_mm"], 4),
         # 1-, 5- and 15-minute load averages when the bench started and ended.
         "load_average": {"start": [round(x, 2) for x in load_before],
