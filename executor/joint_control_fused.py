@@ -1,24 +1,35 @@
 """The joint control's per-tick fast path: :class:`JointTorqueControl` with fewer conversions.
 
-:class:`FusedJointTorqueControl` computes what :meth:`JointTorqueControl.command` computes, bit
-for bit (tests/test_joint_control_fused.py holds every output and the state after each tick
-equal on random ticks through every limit, and whole panda runs with and without encoder
-noise equal in every log array), with the work per tick cut where it was measured
-(docs/design.md, "Executor: the realistic plant", "Cost"):
+:class:`FusedJointTorqueControl` computes what :meth:`JointTorqueControl.command` computes
+(tests/test_joint_control_fused.py holds every output and the state after each tick equal on
+random ticks through every limit, and whole panda runs with and without encoder noise equal in
+every log array), with the work per tick cut where it was measured (docs/design.md,
+"Executor: the realistic plant", "Cost"):
 
-* the mass matrix is symmetrized in crba's own result (a fresh array: not copied again) by a
-  flat gather of its upper triangle into the lower one (index arrays made once) instead of a
-  two-dimensional fancy index;
-* the observer's estimate, its bound (``M z`` by the same NumPy product, the largest
-  ``|(M z)_j| / d_max_j`` by :func:`max` over ``map``, no generator) and the record
-  of the sent acceleration run inline on the observer's state, without the copies of the
-  list the plain methods make;
+* the observer's bound takes the compensating torque ``M(q) z`` from one RNEA of a copy of
+  the model without gravity, at zero velocity and the acceleration ``z`` (RNEA is linear in
+  the acceleration: that is ``M(q) z`` exactly, in exact arithmetic), instead of the mass
+  matrix (crba), its symmetrization and a matrix product: one call instead of three, about
+  10 µs per tick in the loop. The sum is taken in another order, so ``M z`` differs from the
+  plain class's by rounding (measured below 3e-15 relative); it only decides whether the
+  bound binds and, when it does, the factor ``z`` is scaled back by. Ticks at which the bound
+  does not bind are bit-identical; where it binds, the results agree to 1e-12 (tested), and
+  whole runs in which it never binds stay bit-identical;
+* the mass matrix, where the torque QP needs it (:meth:`JointTorqueControl._within_torque`,
+  only on ticks the torque limits cut), is symmetrized in crba's own result (a fresh array:
+  not copied again) by a flat gather of its upper triangle into the lower one (index arrays
+  made once) instead of a two-dimensional fancy index;
+* the observer's estimate, its bound (the largest ``|(M z)_j| / d_max_j`` by :func:`max`
+  over ``map``, no generator), ``u + z`` (one NumPy sum into the array RNEA takes) and the
+  record of the sent acceleration run inline in :meth:`~FusedJointTorqueControl.command` on
+  the observer's state, without the copies of the list the plain methods make;
 * the torque box (with the rate limit, the limits' negatives made once) and the clip of the
   torque to it are one loop, which also notes whether the clip cut anything: the torque QP
   (:meth:`JointTorqueControl._within_torque`, shared) runs only on such ticks, as before.
 
-The plain class stays the reference: the fused one changes nothing but where the arithmetic
-is done, and every float operation is the same one on the same operands.
+The plain class stays the reference: but for ``M z`` above, the fused one changes nothing but
+where the arithmetic is done, and every float operation is the same one on the same operands.
+The model is read at construction (its gravity-free copy): build a new control for another.
 """
 
 from __future__ import annotations
@@ -51,22 +62,55 @@ class FusedJointTorqueControl(JointTorqueControl):
         self._upper_flat = cols * n + rows
         self._neg_tau_max = [-x for x in self.tau_max]
         self._free_box = (self._neg_tau_max, self.tau_max)
+        if self.observer is not None:
+            # M(q) z = RNEA(q, 0, z) without gravity (module docstring).
+            inertial = self.model.copy()
+            inertial.gravity = pin.Motion.Zero()
+            self._inertial, self._inertial_data = inertial, inertial.createData()
+            self._at_rest = np.zeros(n)
 
     def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
                 dq_ref: Sequence[float], dq_next: Sequence[float]
                 ) -> tuple[list[float], list[float], list[float], bool]:
-        """:meth:`executor.joint_control.JointTorqueControl.command`, bit for bit."""
+        """:meth:`executor.joint_control.JointTorqueControl.command`: bit for bit, but where
+        the observer's bound binds (module docstring)."""
         u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next)
         q_arr, dq_arr = _array(q), _array(dq)
         ff = None if self.friction is None else self.friction.torque(dq_next)
         observer = self.observer
+        M = None  # with an observer, made by the torque QP if it runs (module docstring)
         if observer is None:
-            M = z = None
+            z = None
             c = u
+            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
         else:
-            M, z = self._estimate(q_arr, dq)
-            c = [a + b for a, b in zip(u, z, strict=False)]
-        tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
+            # The observer's update (AccelerationObserver.update) on its state, inline: a
+            # method call here measured at 1-6 us of the loop's tick.
+            history = observer._sent
+            if observer._dq is not None and len(history) == history.maxlen:
+                inv_dt, beta = 1.0 / observer.dt, observer._beta
+                z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
+                     for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
+                                               strict=False)]
+                z_arr = _array(z)
+                # The bound on M(q) z from RNEA; the plain bound's max over the same ratios,
+                # in the same order, without a generator frame per element.
+                torque = _rnea(self._inertial, self._inertial_data, q_arr, self._at_rest,
+                               z_arr).tolist()
+                excess = max(map(truediv, map(abs, torque), observer.d_max))
+                if excess > 1.0:
+                    z = [zj / excess for zj in z]
+                    z_arr = _array(z)
+                    observer.n_bounded += 1
+                observer.z = z
+            else:
+                z = observer.z
+                z_arr = _array(z)
+            observer._dq = dq
+            c_arr = _array(u)
+            c_arr += z_arr  # u + z, element by element (the same IEEE sums)
+            c = c_arr.tolist()
+            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, c_arr)
         tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
         tau, cut = self._clip_torque(tau_cmd)
         if cut and all(map(_isfinite, tau_cmd)):
@@ -83,7 +127,8 @@ class FusedJointTorqueControl(JointTorqueControl):
         if observer is not None:
             # c is a fresh list nothing mutates: recorded as it is (the plain class copies it).
             observer._sent.append(c)
-        if self._dtau is not None and all(map(_isfinite, tau)):
+        # A finite sum means finite elements; only a non-finite one needs the element test.
+        if self._dtau is not None and (_isfinite(sum(tau)) or all(map(_isfinite, tau))):
             self._tau_prev = tau
         self.n_limited += limited
         return u, tau_cmd, tau, limited
@@ -96,29 +141,6 @@ class FusedJointTorqueControl(JointTorqueControl):
         flat = M.reshape(-1)
         flat[self._lower_flat] = flat[self._upper_flat]
         return M
-
-    def _estimate(self, q: np.ndarray, dq: Sequence[float]) -> tuple[np.ndarray, list[float]]:
-        """``M(q)`` and the observer's estimate at the velocity ``dq``: what
-        :meth:`executor.disturbance.AccelerationObserver.update` does, on the observer's state,
-        its bound inline (same operations: ``M @ z`` by NumPy, then the largest ratio)."""
-        M = self._inertia(q)
-        observer = self.observer
-        history = observer._sent
-        if observer._dq is not None and len(history) == history.maxlen:
-            inv_dt, beta = 1.0 / observer.dt, observer._beta
-            z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
-                 for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
-                                           strict=False)]
-            torque = (M @ _array(z)).tolist()
-            # The plain bound's max over the same ratios, in the same order, without a
-            # generator frame per element.
-            excess = max(map(truediv, map(abs, torque), observer.d_max))
-            if excess > 1.0:
-                z = [zj / excess for zj in z]
-                observer.n_bounded += 1
-            observer.z = z
-        observer._dq = dq
-        return M, observer.z
 
     def _clip_torque(self, tau_cmd: list[float]) -> tuple[list[float], bool]:
         """``tau_cmd`` clipped to this tick's torque box (:meth:`_torque_box`, fused) and
