@@ -61,7 +61,6 @@ class FusedJointTorqueControl(JointTorqueControl):
         self._lower_flat = rows * n + cols
         self._upper_flat = cols * n + rows
         self._neg_tau_max = [-x for x in self.tau_max]
-        self._free_box = (self._neg_tau_max, self.tau_max)
         if self.observer is not None:
             # M(q) z = RNEA(q, 0, z) without gravity (module docstring).
             inertial = self.model.copy()
