@@ -44,14 +44,14 @@ figures: $(STAMP)
 # The README's executed columns and curves: every plan on the simulated Panda (the realistic
 # plant). Rerun after a change of the plant or the executor; each table names the plant and code
 # it came from. On this project's 2-core machines one execution costs 2-5 s of CPU: the MSA
-# table's 440 executions take about 30 min, the executed REPS about 40 min with JOBS=2.
+# table's 440 executions take about 30 min, the executed REPS about two hours with JOBS=2.
 JOBS ?= 2
-# Executed REPS: weight space against writhe space, 2 repetitions x 11 batches x 20 rollouts
-# (880 executions). The paper's 10 repetitions of every learner (REPS_EXECUTED_REPETITIONS=10,
-# REPS_EXECUTED_MODES="baseline shrunk writhe-mean tempered writhe-space context-space
-# pca-space") are 15400 executions, most of a day here; the planned tables carry the 10
+# Executed REPS: weight space against writhe space, the paper's 10 repetitions x 11 batches x
+# 20 rollouts (4400 executions). Every learner of the planned tables
+# (REPS_EXECUTED_MODES="baseline shrunk writhe-mean tempered writhe-space context-space
+# pca-space") would be 15400 executions, most of a day here; the planned tables carry the 10
 # repetitions of every learner.
-REPS_EXECUTED_REPETITIONS ?= 2
+REPS_EXECUTED_REPETITIONS ?= 10
 REPS_EXECUTED_MODES ?= baseline writhe-space
 experiments: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m scenarios msa-table --scenario all --samples 1000 --execute 10 --jobs $(JOBS) --out $(OUT)/msa_table
