@@ -13,8 +13,9 @@ every log array), with the work per tick cut where it was measured (docs/design.
   10 µs per tick in the loop. The sum is taken in another order, so ``M z`` differs from the
   plain class's by rounding (measured below 3e-15 relative); it only decides whether the
   bound binds and, when it does, the factor ``z`` is scaled back by. Ticks at which the bound
-  does not bind are bit-identical; where it binds, the results agree to 1e-12 (tested), and
-  whole runs in which it never binds stay bit-identical;
+  does not bind are bit-identical; after it binds, the results agree to 1e-13 relative
+  (1e-8 on ticks that also solve the torque QP, whose solution moves with ``M``'s
+  conditioning; tested), and whole runs in which it never binds stay bit-identical;
 * the mass matrix, where the torque QP needs it (:meth:`JointTorqueControl._within_torque`,
   only on ticks the torque limits cut), is symmetrized in crba's own result (a fresh array:
   not copied again) by a flat gather of its upper triangle into the lower one (index arrays
