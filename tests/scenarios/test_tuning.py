@@ -297,9 +297,9 @@ def test_sigint_fails_the_running_trial_writes_the_report_and_exits_1(tmp_path):
                             cwd=ROOT, env={**os.environ, "MPLBACKEND": "Agg"},
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
-    while not (out / "study.db").exists():
+    while not _running_trials(out / "study.db"):  # the first trial is asked for and executing
         assert proc.poll() is None and time.monotonic() < deadline
-        time.sleep(0.05)
+        time.sleep(0.1)
     time.sleep(1.0)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
@@ -307,3 +307,34 @@ def test_sigint_fails_the_running_trial_writes_the_report_and_exits_1(tmp_path):
     assert "interrupted" in err
     content = json.loads((out / "pareto.json").read_text())
     assert content["interrupted_trials"] == [0] and content["n_trials"] == 1
+
+
+def _running_trials(db: Path) -> list[int]:
+    if not db.exists():
+        return []
+    try:
+        study = optuna.load_study(study_name="controller", storage=f"sqlite:///{db}")
+    except (KeyError, optuna.exceptions.StorageInternalError):  # not created yet
+        return []
+    return [t.number for t in study.get_trials(states=(optuna.trial.TrialState.RUNNING,))]
+
+
+def test_sigint_between_ask_and_execution_still_fails_the_trial_and_keeps_the_study(
+        plan_file, tmp_path, monkeypatch):
+    """A SIGINT that lands before the trial's execution (asking the sampler, preparing the
+    batch) is not left to the command line's catch-all: the trial is failed as interrupted,
+    the study says it was interrupted, and the caller writes the report."""
+    import scenarios.experiments.tuning.study as study_module
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(study_module, "run_batch", interrupted)
+    storage = f"sqlite:///{tmp_path / 'study.db'}"
+    study = tune(load_plan(plan_file), 3, storage, "controller", seed=0, base=BASE,
+                 progress=False)
+    assert study.user_attrs[study_module.LAST_SESSION_INTERRUPTED] is True
+    assert study.user_attrs["interrupted_trials"] == [0]
+    assert [t.state for t in study.trials] == [optuna.trial.TrialState.FAIL]
+    content = report(study, tmp_path / "report")
+    assert content["interrupted_trials"] == [0] and content["n_failed"] == 1

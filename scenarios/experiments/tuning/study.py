@@ -12,7 +12,7 @@ import math
 import os
 import socket
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -150,6 +150,20 @@ def tune(plan: Plan, n_trials: int, storage: str, study_name: str = "controller"
     if not study.trials:
         study.enqueue_trial(default_params(base), user_attrs={"defaults": True})
     study.set_user_attr(LAST_SESSION_INTERRUPTED, False)
+    try:
+        _add_trials(study, plan, n_trials, base, jobs, backend, progress)
+    except KeyboardInterrupt:
+        # SIGINT outside an execution (asking the sampler, preparing a batch): the trials this
+        # process holds are failed as interrupted, and the caller still writes the report.
+        fail_own_running_trials(study)
+        study.set_user_attr(LAST_SESSION_INTERRUPTED, True)
+    return study
+
+
+def _add_trials(study: optuna.Study, plan: Plan, n_trials: int, base: ExecutorSettings,
+                jobs: int, backend: str, progress: bool) -> None:
+    """Ask, execute and tell ``n_trials`` trials, ``jobs`` at a time; stop after a SIGINT
+    that reached an execution (its trial is told as interrupted)."""
     with quiet_optuna(), tqdm(total=n_trials, desc="tune", unit="trial",
                                disable=not progress) as bar:
         done = 0
@@ -182,7 +196,6 @@ def tune(plan: Plan, n_trials: int, storage: str, study_name: str = "controller"
                 # line exits with the interrupted status.
                 study.set_user_attr(LAST_SESSION_INTERRUPTED, True)
                 break
-    return study
 
 
 def resumed_seed(seed: int, n_trials: int) -> int:
@@ -205,13 +218,23 @@ def fail_interrupted_trials(study: optuna.Study) -> list[int]:
     (a finished trial's attributes cannot change), which the report lists. Trials of live
     processes and of other hosts (a shared storage) are left alone.
     """
+    return _fail_running(study, lambda pid: not _alive(pid))
+
+
+def fail_own_running_trials(study: optuna.Study) -> list[int]:
+    """Fail the trials this process left RUNNING (a SIGINT between ask and tell); their
+    numbers, added to the study's ``user_attrs["interrupted_trials"]`` as above."""
+    return _fail_running(study, lambda pid: pid == os.getpid())
+
+
+def _fail_running(study: optuna.Study, interrupted: Callable[[object], bool]) -> list[int]:
+    """Fail this host's RUNNING trials whose process id ``interrupted(pid)`` accepts."""
     failed = []
     for trial in study.get_trials(deepcopy=False, states=(optuna.trial.TrialState.RUNNING,)):
         attrs = trial.user_attrs
-        if attrs.get("host") != socket.gethostname() or _alive(attrs.get("pid")):
-            continue
-        study.tell(trial.number, state=optuna.trial.TrialState.FAIL)
-        failed.append(trial.number)
+        if attrs.get("host") == socket.gethostname() and interrupted(attrs.get("pid")):
+            study.tell(trial.number, state=optuna.trial.TrialState.FAIL)
+            failed.append(trial.number)
     if failed:
         known = list(study.user_attrs.get("interrupted_trials", []))
         study.set_user_attr("interrupted_trials", sorted(set(known) | set(failed)))
