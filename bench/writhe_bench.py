@@ -58,6 +58,10 @@ from scenarios import get_scenario  # noqa: E402
 from scenarios.tasks.two_curl import two_curl_demos  # noqa: E402
 
 SCENARIOS = ("feeding", "table-touch", "shaking", "handwriting")
+#: What ``--measure`` reports: every scenario, and shaking also without its context (its centre).
+MEASURED = (*((n, n, {}) for n in SCENARIOS[:3]),
+            ("shaking (no context)", "shaking", {"centre_as_context": False}),
+            (SCENARIOS[3], SCENARIOS[3], {}))
 
 
 def _wavy_curve(n: int = 400):
@@ -277,10 +281,10 @@ def _cv_explained(scenario, demos, params: dict, seed: int) -> float:
 
 def measure_width() -> dict:
     out = {}
-    for name in SCENARIOS:
+    for label, name, settings in MEASURED:
         rows = {}
         for seed in range(3):
-            scenario, demos, _ = _scenario_demos(name, None, seed)
+            scenario, demos, _ = _scenario_demos(name, None, seed, **settings)
             base = dict(scenario.model_defaults)
             n_seg = len(WritheProMP(**base, random_state=seed).fit(
                 list(demos.positions), demos.contexts, times=list(demos.times)).segments_)
@@ -293,14 +297,14 @@ def measure_width() -> dict:
                 "fewer_chunks": {**base, "n_chunks": few, "writhe_dim": few * n_seg},
                 "all_chunks": {**base, "writhe_dim": base["n_chunks"] * n_seg},
             }
-            for label, params in options.items():
+            for rule, params in options.items():
                 logging.disable(logging.WARNING)
                 model = WritheProMP(**params, random_state=seed).fit(
                     list(demos.positions), demos.contexts, times=list(demos.times))
                 logging.disable(logging.NOTSET)
                 ctx = None if demos.contexts is None else demos.contexts.mean(axis=0)
                 slope, r2 = _targeting(model, ctx)
-                row = rows.setdefault(label, {k: [] for k in (
+                row = rows.setdefault(rule, {k: [] for k in (
                     "writhe_dim", "explained", "cv_explained", "target_slope", "target_r2")})
                 row["writhe_dim"].append(model.writhe_dim_)
                 row["explained"].append(model.writhe_explained_)
@@ -309,17 +313,17 @@ def measure_width() -> dict:
                 logging.disable(logging.NOTSET)
                 row["target_slope"].append(slope)
                 row["target_r2"].append(r2)
-        out[name] = {"n_demos": demos.n_demos, "n_context": 0 if demos.contexts is None
-                     else int(demos.contexts.shape[1]),
-                     **{label: {k: [round(float(x), 3) for x in v] for k, v in row.items()}
-                        for label, row in rows.items()}}
+        out[label] = {"n_demos": demos.n_demos, "n_context": 0 if demos.contexts is None
+                      else int(demos.contexts.shape[1]),
+                      **{rule: {k: [round(float(x), 3) for x in v] for k, v in row.items()}
+                         for rule, row in rows.items()}}
     return out
 
 
 def measure_rest() -> dict:
     out = {}
-    for name in SCENARIOS:
-        scenario, demos, _ = _scenario_demos(name, None, 0)
+    for label, name, settings in MEASURED:
+        scenario, demos, _ = _scenario_demos(name, None, 0, **settings)
         contexts = None
         if scenario.context_bounds() is not None:
             contexts = np.stack([scenario.sample_context(np.random.default_rng([7, i]))
@@ -339,28 +343,25 @@ def measure_rest() -> dict:
         res["msa_none_over_auto"] = {m: res["none"][m]["msa"] / res["auto"][m]["msa"]
                                      for m in ("baseline", "mean", "shrunk", "writhe-mean",
                                                "tempered")}
-        out[name] = res
+        out[label] = res
     return out
 
 
 def measure_targeting() -> dict:
     out = {}
-    for name, settings in ((n, {}) for n in SCENARIOS):
-        for label, extra in ((name, settings),) + (
-                (("shaking (centre as context)", {"centre_as_context": True}),)
-                if name == "shaking" else ()):
-            rows = {}
-            for n in ((None,) if name == "handwriting" else (10, 20, 60)):
-                scenario, demos, _ = _scenario_demos(name, n, 0, **extra)
-                model = WritheProMP(**scenario.model_defaults, random_state=0).fit(
-                    list(demos.positions), demos.contexts, times=list(demos.times))
-                ctx = None if demos.contexts is None else demos.contexts.mean(axis=0)
-                mean_fit, sample_fit = _targeting(model, ctx), _targeting(model, ctx, True)
-                rows[f"N={demos.n_demos}"] = {
-                    "writhe_dim": model.writhe_dim_, "explained": model.writhe_explained_,
-                    "mean_slope": mean_fit[0], "mean_r2": mean_fit[1],
-                    "samples_slope": sample_fit[0], "samples_r2": sample_fit[1]}
-            out[label] = rows
+    for label, name, settings in MEASURED:
+        rows = {}
+        for n in ((None,) if name == "handwriting" else (10, 20, 60)):
+            scenario, demos, _ = _scenario_demos(name, n, 0, **settings)
+            model = WritheProMP(**scenario.model_defaults, random_state=0).fit(
+                list(demos.positions), demos.contexts, times=list(demos.times))
+            ctx = None if demos.contexts is None else demos.contexts.mean(axis=0)
+            mean_fit, sample_fit = _targeting(model, ctx), _targeting(model, ctx, True)
+            rows[f"N={demos.n_demos}"] = {
+                "writhe_dim": model.writhe_dim_, "explained": model.writhe_explained_,
+                "mean_slope": mean_fit[0], "mean_r2": mean_fit[1],
+                "samples_slope": sample_fit[0], "samples_r2": sample_fit[1]}
+        out[label] = rows
     return out
 
 

@@ -60,11 +60,10 @@ def _targeting(model, context, directions=3, steps=(-1.0, -0.5, 0.0, 0.5, 1.0)):
     return slope, 1 - resid @ resid / np.sum((np.asarray(got) - np.mean(got)) ** 2)
 
 
-# Shaking's default leaves its centre unexplained (+-2 cm, against loops 2.5-4 cm across their
-# short axis): demonstrations pass within millimetres of any axis through the loops, so its
-# writhe cannot be asked for; with the centre as context it can (docs/design.md).
-TARGETED = [("feeding", {}), ("table-touch", {}), ("handwriting", {}),
-            ("shaking", {"centre_as_context": True})]
+# Shaking's context is its centre; without it (centre_as_context=False) the centre is unexplained
+# (+-2 cm, against loops 2.5-4 cm across their short axis): demonstrations pass within millimetres
+# of any axis through the loops, so that variant's writhe cannot be asked for (docs/design.md).
+TARGETED = [("feeding", {}), ("table-touch", {}), ("handwriting", {}), ("shaking", {})]
 
 
 @pytest.mark.parametrize(("name", "settings"), TARGETED)

@@ -3,7 +3,7 @@
 ``python -m scenarios targeting --scenario all [--samples 200] [--directions 3]``
 
 This is what only a writhe model can do: a no-writhe ProMP has no handle on how the motion curls
-around its segments. For each case (a scenario, or shaking with its centre as context), the
+around its segments. For each case (a scenario, or shaking without its context), the
 model is fitted to its demonstrations; for ``samples`` random valid contexts s_i (none for a
 context-free task) and each of the ``directions`` leading writhe directions j, the writhe is set
 to w = E[w | s_i] + c sigma_j e_j for the levels c of ``levels`` (sigma_j: the standard deviation
@@ -68,9 +68,9 @@ class Case:
 CASES = {c.label: c for c in (
     Case("feeding", "feeding"),
     Case("table-touch", "table-touch"),
-    Case("shaking", "shaking", note="the centre of the shaking varies by +-2 cm, unexplained"),
-    Case("shaking-centre", "shaking", {"centre_as_context": True},
-         note="shaking with its centre as the context"),
+    Case("shaking", "shaking", note="the shaking centre is the context (the default)"),
+    Case("shaking-no-context", "shaking", {"centre_as_context": False},
+         note="no context: the centre varies by +-2 cm, unexplained; not targetable"),
     Case("handwriting", "handwriting"),
 )}
 
@@ -308,8 +308,9 @@ def targeting(cases: Sequence[str] = tuple(CASES), samples: int = 200,
 
 def seed_spread(runs: dict[int, list[dict]]) -> list[dict]:
     """Per case, over the seeds' demo sets: range of the pooled slope and R^2 within +-1 sigma
-    (conditioned and perturb, raw and, if measured, calibrated), the smallest per-direction R^2,
-    the largest bias at 0 and how many were targetable."""
+    (conditioned and perturb, raw and, if measured, calibrated) and their values per seed
+    (``slope_per_seed``, ``r2_per_seed``, in the order of ``seeds``), the smallest per-direction
+    R^2, the largest bias at 0 and how many were targetable."""
     out = []
     seeds = list(runs)
     for k, case in enumerate(runs[seeds[0]]):
@@ -322,6 +323,8 @@ def seed_spread(runs: dict[int, list[dict]]) -> list[dict]:
             row[key] = {"slope": [min(x["slope_inside"] for x in st),
                                   max(x["slope_inside"] for x in st)],
                         "r2": [min(x["r2_inside"] for x in st), max(x["r2_inside"] for x in st)],
+                        "slope_per_seed": [x["slope_inside"] for x in st],
+                        "r2_per_seed": [x["r2_inside"] for x in st],
                         "direction_slopes": [min(min(x["direction_slopes"]) for x in st),
                                              max(max(x["direction_slopes"]) for x in st)],
                         "direction_r2_min": min(min(x["direction_r2"]) for x in st),

@@ -3,7 +3,8 @@
 Registered: "feeding", "table-touch", "shaking" (synthetic, seeded) and "handwriting" (LASA, real
 human demonstrations). Settings of a scenario are overridden by keyword, e.g.
 ``get_scenario("handwriting", shape="Sshape")`` or ``get_scenario("shaking",
-centre_as_context=True)``. Own demonstrations are read with :func:`scenarios.load_demos`.
+centre_as_context=False)`` (shaking without its context). Own demonstrations are read with
+:func:`scenarios.load_demos`.
 """
 
 from __future__ import annotations

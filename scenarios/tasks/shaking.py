@@ -7,9 +7,13 @@ turns about the vertical by 20-35 degrees per cycle and the loop plane tilts by 
 cycle, so consecutive curls lie in different planes. The motion starts and ends at rest 10-15 cm
 below the centre and 4-8 cm closer to the robot.
 
-Context: none by default (the centre varies by +-2 cm between demonstrations, unexplained, like a
-person shaking "about here"); with ``centre_as_context=True`` the centre ``centre_x, centre_y,
-centre_z`` (m) is drawn uniformly in the ranges of :data:`CONTEXT` and is the context.
+Context (default): the centre ``centre_x, centre_y, centre_z`` (m), drawn uniformly in the ranges
+of :data:`CONTEXT`: the person shakes about a place that is known ("shake here"), as feeding's
+plate and mouth and table-touch's points are known. With ``centre_as_context=False`` there is no
+context and the centre varies by +-2 cm about a nominal one between demonstrations, unexplained
+("shake about here"); that variant's writhe cannot be targeted (its demonstrations pass within
+millimetres of any axis through the loops, so their writhe jumps with the side they pass on;
+docs/design.md, Writhe targeting).
 
 Human variability: centre, start and end points, amplitudes (plus 10 % per cycle), turning and
 tilting rates, quarter-loop angles (+-8 degrees), stroke timing and overlaps, rests of 0.2-0.5 s
@@ -28,8 +32,8 @@ from scenarios.errors import ScenarioInputError
 from scenarios.tasks.contexts import ContextComponent, ContextSpec
 from scenarios.tasks.strokes import StrokePlan, plan_strokes, synthesize
 
-#: The context with ``centre_as_context=True``, in the order of ``--context``: the centre the
-#: object is shaken about (m, Panda base frame).
+#: The context (``centre_as_context=True``, the default), in the order of ``--context``: the
+#: centre the object is shaken about (m, Panda base frame).
 CONTEXT = ContextSpec((
     ContextComponent("centre_x", "m", 0.46, 0.52, "shaking centre, distance ahead"),
     ContextComponent("centre_y", "m", -0.12, 0.12, "shaking centre, to the left (+) / right (-)"),
@@ -50,7 +54,8 @@ class ShakingScenario:
     n_cycles : int
         Number of shaking cycles (the same in every demonstration, as instructed).
     centre_as_context : bool
-        If True the shaking centre (3,) is the context; otherwise there is no context.
+        If True (default) the shaking centre (3,) (m) is the context; if False there is no
+        context and the centre varies by +-2 cm between demonstrations, unexplained.
     rate : float
         Hz, sampling rate of the recorded demonstrations.
     noise_std : float
@@ -67,7 +72,7 @@ class ShakingScenario:
         default_factory=lambda: {"n_basis": 40, "n_chunks": 16}, hash=False, compare=False
     )
     n_cycles: int = 3
-    centre_as_context: bool = False
+    centre_as_context: bool = True
     rate: float = 40.0
     noise_std: float = 5e-4
     default_n_demos: int = 20

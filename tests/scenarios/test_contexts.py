@@ -15,16 +15,18 @@ from scenarios.tasks.registry import get_scenario, scenario_names
 WITH_CONTEXT = [n for n in scenario_names() if get_scenario(n).context_spec() is not None]
 
 
-def test_feeding_and_table_touch_take_six_positions_in_metres():
-    assert WITH_CONTEXT == ["feeding", "table-touch"]
+def test_feeding_and_table_touch_take_six_positions_shaking_its_centre_in_metres():
+    assert WITH_CONTEXT == ["feeding", "table-touch", "shaking"]
     for name in WITH_CONTEXT:
         spec = get_scenario(name).context_spec()
-        assert spec.size == 6 and {c.unit for c in spec.components} == {"m"}
+        assert spec.size == (3 if name == "shaking" else 6)
+        assert {c.unit for c in spec.components} == {"m"}
+    assert get_scenario("shaking").context_spec().names == ("centre_x", "centre_y", "centre_z")
 
 
-@pytest.mark.parametrize("scenario", [*scenario_names(), "shaking-with-centre"])
+@pytest.mark.parametrize("scenario", [*scenario_names(), "shaking-no-context"])
 def test_one_declaration_gives_bounds_samples_and_the_demos_columns(scenario):
-    task = (get_scenario("shaking", centre_as_context=True) if scenario == "shaking-with-centre"
+    task = (get_scenario("shaking", centre_as_context=False) if scenario == "shaking-no-context"
             else get_scenario(scenario))
     spec = task.context_spec()
     demos = task.demos(6, np.random.default_rng(1))

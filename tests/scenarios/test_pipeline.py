@@ -43,4 +43,6 @@ def test_bad_contexts_are_refused_with_the_reason():
     with pytest.raises(ScenarioInputError, match="outside the demonstrated range"):
         check_context(feeding, low - 0.2)
     with pytest.raises(ScenarioInputError, match="takes no context"):
+        check_context(get_scenario("shaking", centre_as_context=False), [0.1])
+    with pytest.raises(ScenarioInputError, match="takes 3 context values"):
         check_context(get_scenario("shaking"), [0.1])

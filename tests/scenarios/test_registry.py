@@ -17,7 +17,8 @@ def test_registry_names_and_interface():
         defaults = scenario.model_defaults
         assert defaults["n_chunks"] >= 4 and defaults["n_basis"] >= 10
     assert get_scenario("handwriting", shape="Sshape").shape == "Sshape"
-    assert get_scenario("shaking", centre_as_context=True).context_bounds() is not None
+    assert get_scenario("shaking").context_bounds() is not None  # its centre, by default
+    assert get_scenario("shaking", centre_as_context=False).context_bounds() is None
     with pytest.raises(ScenarioInputError, match="feeding"):
         get_scenario("cooking")
     with pytest.raises(ScenarioInputError, match="no setting"):

@@ -1,4 +1,4 @@
-"""The shaking task: curls that change plane, and a centre that can serve as context."""
+"""The shaking task: curls that change plane about a centre that is its context (by default)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,8 @@ from tests.scenarios.demo_tools import finite_differences
 
 
 def test_shaking_centre_context_explains_where_the_curls_are():
-    scenario = ShakingScenario(centre_as_context=True)
+    scenario = get_scenario("shaking")  # the centre is the default context
+    assert scenario == ShakingScenario(centre_as_context=True)
     demos = scenario.demos(15, np.random.default_rng(8))
     assert demos.context_names == ("centre_x", "centre_y", "centre_z")
     middles = np.array([y[len(y) // 3 : 2 * len(y) // 3].mean(axis=0) for y in demos.positions])
@@ -35,3 +36,18 @@ def test_shaking_curls_change_plane():
     # A planar curve keeps +-one binormal; the loop normals here spread over a cone.
     spread = np.linalg.svd(unit - unit.mean(axis=0), compute_uv=False)
     assert spread[1] > 0.1 * spread[0]
+
+
+def test_without_context_the_centre_wanders_unexplained():
+    """``centre_as_context=False``: no context, and the middles of the demonstrations spread by
+    the +-2 cm the centre varies (uniform: SD 2 / sqrt(3) = 1.15 cm per axis), against a box of
+    centres 6-24 cm wide with context."""
+    variant = ShakingScenario(centre_as_context=False)
+    assert variant.context_spec() is None and variant.sample_context(None) is None
+    demos = variant.demos(40, np.random.default_rng(3))
+    assert demos.contexts is None and demos.context_names == ()
+    middles = np.array([y[len(y) // 3 : 2 * len(y) // 3].mean(axis=0) for y in demos.positions])
+    spread = middles.std(axis=0)
+    assert np.all(spread < 0.02) and np.all(spread > 0.005), spread
+    with_context = get_scenario("shaking").demos(40, np.random.default_rng(3))
+    assert np.all(np.ptp(with_context.contexts, axis=0) > 0.04)

@@ -3,9 +3,9 @@ can target (raw and with calibrated conditioning), and a control that shows the 
 fail.
 
 Targetable (docs/design.md, "Writhe targeting"): feeding, table-touch, handwriting and shaking
-with its centre as context. Default shaking is not: its centre varies by +-2 cm between
-demonstrations, unexplained, so the demonstrations pass within millimetres of any axis through
-its loops and their writhe jumps with the side they pass on.
+(whose context is its centre). Shaking without context is not: its centre varies by +-2 cm
+between demonstrations, unexplained, so the demonstrations pass within millimetres of any axis
+through its loops and their writhe jumps with the side they pass on.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from scenarios.experiments.targeting import (
 )
 from scenarios.tasks.registry import get_scenario
 
-TARGETABLE = ("feeding", "table-touch", "handwriting", "shaking-centre")
+TARGETABLE = ("feeding", "table-touch", "handwriting", "shaking")
 
 
 def test_fit_line_against_scipy():
@@ -64,7 +64,7 @@ def test_targeting_stats_on_a_closed_form_response():
 @pytest.fixture(scope="module")
 def cases() -> dict[str, dict]:
     return {name: targeting_case(CASES[name], samples=60, perturb_contexts=8, seed=0)
-            for name in (*TARGETABLE, "shaking")}
+            for name in (*TARGETABLE, "shaking-no-context")}
 
 
 @pytest.mark.parametrize("name", TARGETABLE)
@@ -84,8 +84,9 @@ def test_perturb_moves_the_writhe_it_is_asked_to(cases, name):
     assert st["r2_inside"] >= MIN_R2, st
 
 
-def test_default_shaking_is_reported_as_not_targetable(cases):
-    assert not cases["shaking"]["targetable"]
+def test_shaking_without_context_is_reported_as_not_targetable(cases):
+    assert cases["shaking-no-context"]["n_context"] == 0 and cases["shaking"]["n_context"] == 3
+    assert not cases["shaking-no-context"]["targetable"]
 
 
 #: Inside the spread only (the criterion's levels), 24 contexts: the cheap configuration.
@@ -100,9 +101,9 @@ def calibrated() -> dict[str, dict]:
 
 @pytest.mark.parametrize("name", [
     *TARGETABLE,
-    pytest.param("shaking", marks=pytest.mark.xfail(
-        strict=True, reason="default shaking stays untargetable with calibration: its writhe "
-                            "jumps with the side of an axis the paths pass at millimetres "
+    pytest.param("shaking-no-context", marks=pytest.mark.xfail(
+        strict=True, reason="shaking without context stays untargetable with calibration: its "
+                            "writhe jumps with the side of an axis the paths pass at millimetres "
                             "(docs/design.md, Writhe targeting)")),
 ])
 def test_calibrated_conditioning_meets_the_criterion_inside_the_spread(calibrated, name):
@@ -158,6 +159,10 @@ def test_targeting_writes_its_outputs(tmp_path):
     saved = json.loads((tmp_path / "targeting.json").read_text())
     assert [c["case"] for c in saved["cases"]] == ["handwriting"]
     assert saved["over_seeds"][0]["seeds"] == [0, 1]
+    spread = saved["over_seeds"][0]["conditioned"]
+    assert len(spread["slope_per_seed"]) == 2
+    assert spread["slope"] == [min(spread["slope_per_seed"]), max(spread["slope_per_seed"])]
+    assert spread["r2"] == [min(spread["r2_per_seed"]), max(spread["r2_per_seed"])]
     assert np.asarray(saved["cases"][0]["conditioned"]["achieved"]).shape == (2, 3, 10)
     text = (tmp_path / "targeting.md").read_text()
     assert "Over 2 demo sets" in text and "Perturb" in text

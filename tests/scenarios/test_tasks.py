@@ -79,7 +79,7 @@ def test_same_seed_same_demos_other_seed_other_demos(name):
 
 
 @pytest.mark.parametrize(
-    ("name", "count"), [("feeding", 6), ("table-touch", 6), ("shaking", 0), ("handwriting", 0)]
+    ("name", "count"), [("feeding", 6), ("table-touch", 6), ("shaking", 3), ("handwriting", 0)]
 )
 def test_contexts_match_counts_and_bounds(name, count, sets):
     scenario, demos = get_scenario(name), sets[name]
