@@ -112,7 +112,7 @@ def test_input_the_library_refuses_is_one_line_and_exit_status_2(tmp_path, capsy
                  ["batch", str(tmp_path / "nope.csv"), "--out", str(tmp_path / "out")],
                  ["msa-table", "--samples", "5", "--execute", "6", "--out", str(tmp_path)],
                  ["targeting", "--levels", "1", "2", "--out", str(tmp_path)],
-                 ["reps", "--scenario", "shaking", "--modes", "context-space", "--out",
+                 ["reps", "--scenario", "handwriting", "--modes", "context-space", "--out",
                   str(tmp_path)],
                  ["tune", "--plan", str(tmp_path / "none.csv"), "--out", str(tmp_path)]):
         assert main(argv) == 2, argv

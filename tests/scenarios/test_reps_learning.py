@@ -104,7 +104,7 @@ def test_learner_specs_and_bad_modes(task):
     assert [s[0] for s in specs] == ["baseline", "writhe-mean", "shrunk(0.7)", "tempered(0.5)"]
     assert set(REPS_MODES) >= {"baseline", "mean", "shrunk", "writhe-space", "pca-space"}
     with pytest.raises(ScenarioInputError, match="context"):
-        reps_experiment("shaking", modes=("context-space",), updates=1, samples=4,
+        reps_experiment("handwriting", modes=("context-space",), updates=1, samples=4,
                         repetitions=1, progress=False)
     with pytest.raises(ScenarioInputError, match="mapping"):
         reps_experiment("feeding", mapping="median", progress=False)
