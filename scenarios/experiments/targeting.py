@@ -68,7 +68,7 @@ class Case:
 CASES = {c.label: c for c in (
     Case("feeding", "feeding"),
     Case("table-touch", "table-touch"),
-    Case("shaking", "shaking", note="the shaking centre is the context (the default)"),
+    Case("shaking", "shaking", note="its centre as context, the default"),
     Case("shaking-no-context", "shaking", {"centre_as_context": False},
          note="no context: the centre varies by +-2 cm, unexplained; not targetable"),
     Case("handwriting", "handwriting"),
