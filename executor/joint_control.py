@@ -69,6 +69,9 @@ COMMAND_MARGIN = 0.02
 #: Half of what the planned stop (:data:`executor.brake.BRAKE_FRACTION` of the limits) leaves
 #: under the kept ones: the acceleration box while braking is that much above the stop's.
 BRAKE_HEADROOM = 0.5 * (1.0 - COMMAND_MARGIN - BRAKE_FRACTION)
+#: Steps between the deficit last measured and the step a command acts in (the measured step,
+#: then the interface's period of delay): how far the noise-free brake extrapolates it.
+PREDICT_STEPS = 2
 
 
 class JointTorqueControl:
@@ -150,6 +153,10 @@ class JointTorqueControl:
                                 (v_max - 2.0 * lim.a_max * dt).tolist(), (v_max / dt).tolist(),
                                 strict=True))
         self._limits_a, self._track = lim.a_max, (self.a_max, self._a, self._joints)
+        # Noise-free sensing: the deficit the arm met in the last step is known exactly, and the
+        # brake bounds the acceleration it predicts the arm to do (_within_predicted_box).
+        self._predicting = observer is not None and acceleration_margin == 0.0 \
+            and jerk_margin == 0.0
         self.reset()
 
     def braking(self, fraction: float) -> None:
@@ -160,20 +167,24 @@ class JointTorqueControl:
         tracks it and half to the observer's residual ``z - w``, which passes outside the clip
         and grows while braking (the friction changes with the falling velocity faster than the
         observer follows; docs/design.md, "Executor: gains for the realistic plant"). With an
-        observer, the box is narrowed by the observer's ``|z|`` on both sides on every tick, not
-        below :data:`executor.brake.BRAKE_FLOOR` of the limits (:meth:`_within_sent_box`), so
-        that what is sent, ``u + z``, stays within the box while ``|z|`` leaves room above the
-        floor (docs/design.md, "Executor: brake"). A stop
-        planned at the full limits (``fraction`` 1: a position limit is near) keeps the box.
-        Undone by :meth:`reset`.
+        observer and encoder noise, the box is narrowed by the observer's ``|z|`` on both
+        sides on every tick, not below :data:`executor.brake.BRAKE_FLOOR` of the limits
+        (:meth:`_within_sent_box`), so that what is sent, ``u + z``, stays within the box while
+        ``|z|`` leaves room above the floor; a stop planned at the full limits (``fraction``
+        1: a position limit is near) keeps the box. With an observer and no noise (both
+        margins 0), the box and the jerk box bound instead the acceleration the arm is
+        predicted to do, from the deficit it met in the step just measured
+        (:meth:`_within_predicted_box`), at any ``fraction`` (docs/design.md, "Executor:
+        brake"). Undone by :meth:`reset`.
         """
         a_box = np.minimum(self._track[1], (fraction + BRAKE_HEADROOM) * self._limits_a)
         self.a_max, self._a = a_box.tolist(), a_box
         self._joints = [(a, *rest[1:]) for a, rest in zip(self.a_max, self._track[2],
                                                            strict=True)]
-        if self.observer is not None and fraction < 1.0:
+        if self.observer is not None and (fraction < 1.0 or self._predicting):
             self._sent_box = self.a_max
             self._floor = np.minimum(a_box, BRAKE_FLOOR * self._limits_a).tolist()
+            self._narrowing, self._deficit = fraction < 1.0, None
 
     def reset(self, u: Sequence[float] | None = None) -> None:
         """Set the previous command (rad/s^2; default 0), zero :attr:`n_limited` and restore
@@ -223,7 +234,7 @@ class JointTorqueControl:
                 limited = True
             u.append(x)
         if self._sent_box is not None:
-            limited = self._within_sent_box(u) or limited
+            limited = self._within_braking_boxes(u, dq) or limited
         previous, self.u = self.u, u
         return u, previous, limited
 
@@ -241,6 +252,55 @@ class JointTorqueControl:
                 u[j], cut = hi, True
             elif x < -hi:
                 u[j], cut = -hi, True
+        return cut
+
+    def _within_braking_boxes(self, u: list[float], dq: Sequence[float]) -> bool:
+        """While braking with an observer: the cuts of :meth:`_within_sent_box` (a stop below
+        the full limits) and, noise-free, then :meth:`_within_predicted_box`."""
+        cut = self._narrowing and self._within_sent_box(u)
+        if self._predicting:
+            cut = self._within_predicted_box(u, dq) or cut
+        return cut
+
+    def _within_predicted_box(self, u: list[float], dq: Sequence[float]) -> bool:
+        """While braking, noise-free: cut ``u`` (in place) so that the acceleration the arm is
+        predicted to do with it, ``p = u + z_k - w^``, stays within the braking box and moves
+        by at most the jerk box from the previous prediction.
+
+        ``w^`` is the deficit the arm met in the step just measured (what the observer reads,
+        ``c_{k-2} - (dq_k - dq_{k-1}) / dt``, exact without noise), extrapolated linearly over
+        the two steps until the command acts; ``z_k`` the observer's estimate it will send
+        (its low-pass step, computed the same way). Whether any was cut."""
+        obs = self.observer
+        history = obs._sent
+        if obs._dq is None or len(history) < history.maxlen:
+            return False
+        inv_dt, beta = 1.0 / self.dt, obs._beta
+        w_now = [cj - (vj - pj) * inv_dt for cj, vj, pj in zip(history[0], dq, obs._dq,
+                                                               strict=True)]
+        w_last = self._deficit if self._deficit is not None else w_now
+        self._deficit = w_now
+        cut = False
+        for j, (x, a, (_, jdt, _, _), zj, wj, lj, pj) in enumerate(zip(
+                u, self._sent_box, self._track[2], obs.z, w_now, w_last, self.u, strict=True)):
+            slope = wj - lj
+            z_next = zj + beta * (wj - zj)
+            d = z_next - (wj + PREDICT_STEPS * slope)
+            # The previous command's predicted acceleration, with what is known now of the
+            # deficit it meets (one step less ahead).
+            prev = pj + zj - (wj + (PREDICT_STEPS - 1) * slope)
+            lo, hi = prev - jdt, prev + jdt
+            if lo < -a:
+                lo = -a
+            if hi > a:
+                hi = a
+            if lo > hi:  # both cannot hold: keep the acceleration bound nearer
+                lo = hi = a if prev > 0.0 else -a
+            p = x + d
+            if p > hi:
+                u[j], cut = hi - d, True
+            elif p < lo:
+                u[j], cut = lo - d, True
         return cut
 
     def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],

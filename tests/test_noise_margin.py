@@ -146,10 +146,12 @@ def test_braking_with_an_observer_narrows_the_box_by_its_compensation(robot, fra
     box less ``|z|`` on both sides, never below ``BRAKE_FLOOR`` of the limit: ``u + z`` stays
     in the box wherever ``|z|`` leaves room. An observer with an endless time constant keeps
     the ``z`` set (its update moves it by 1e-12 of the deficit); the box is computed here from
-    the limits."""
+    the limits. This is the path with encoder noise (margins of 1e-12, below the tolerance);
+    noise-free the brake bounds the predicted acceleration on top (tests/test_brake.py)."""
     lim, keep = robot.limits, 1.0 - COMMAND_MARGIN
     observer = AccelerationObserver(DT, [1e9] * 7, time_constant=1e9, delay_periods=1)
-    control = JointTorqueControl(robot, 2500.0, 100.0, DT, observer=observer)
+    control = JointTorqueControl(robot, 2500.0, 100.0, DT, observer=observer,
+                                 acceleration_margin=1e-12, jerk_margin=1e-12)
     z = np.array([0.5, -2.0, 4.0, -6.0, 1.0, -12.0, 0.0])
     control.braking(fraction)
     observer.z = z.tolist()
