@@ -15,9 +15,10 @@ Safe by construction (docs/design.md, "Executor: brake"):
 - whatever the feedback asks for on top, the commanded acceleration passes through
   :class:`executor.joint_control.JointTorqueControl`'s acceleration, jerk and velocity limits,
   and the torque is clipped to its limits;
-- on the realistic plant, noise-free, the joint control bounds the acceleration it predicts
-  the arm to do from the deficit just measured (within the braking box and the jerk box);
-- with encoder noise it narrows its braking box by the disturbance
+- on the realistic plant, noise-free, the joint control also bounds the acceleration it
+  predicts the arm to do from the deficit just measured (within the braking box and the jerk
+  box);
+- on the realistic plant it narrows its braking box by the disturbance
   observer's compensation, down to :data:`BRAKE_FLOOR` of the limits; given that ``floor``,
   a stop at :data:`BRAKE_FRACTION` is kept only if decelerating at the floor also stays inside
   the position limits (else the full limits, whose box is not narrowed).

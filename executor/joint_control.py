@@ -56,6 +56,7 @@ import qpsolvers
 
 from controllers.panda import PandaModel
 from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION
+from executor.braking_box import BrakingBoxes
 from executor.disturbance import AccelerationObserver
 from executor.errors import SettingsError
 
@@ -69,12 +70,9 @@ COMMAND_MARGIN = 0.02
 #: Half of what the planned stop (:data:`executor.brake.BRAKE_FRACTION` of the limits) leaves
 #: under the kept ones: the acceleration box while braking is that much above the stop's.
 BRAKE_HEADROOM = 0.5 * (1.0 - COMMAND_MARGIN - BRAKE_FRACTION)
-#: Steps between the deficit last measured and the step a command acts in (the measured step,
-#: then the interface's period of delay): how far the noise-free brake extrapolates it.
-PREDICT_STEPS = 2
 
 
-class JointTorqueControl:
+class JointTorqueControl(BrakingBoxes):
     """Computed torque with limits on the commanded acceleration (see the module docstring).
 
     Parameters
@@ -167,12 +165,12 @@ class JointTorqueControl:
         tracks it and half to the observer's residual ``z - w``, which passes outside the clip
         and grows while braking (the friction changes with the falling velocity faster than the
         observer follows; docs/design.md, "Executor: gains for the realistic plant"). With an
-        observer and encoder noise, the box is narrowed by the observer's ``|z|`` on both
+        observer, the box is narrowed by the observer's ``|z|`` on both
         sides on every tick, not below :data:`executor.brake.BRAKE_FLOOR` of the limits
         (:meth:`_within_sent_box`), so that what is sent, ``u + z``, stays within the box while
         ``|z|`` leaves room above the floor; a stop planned at the full limits (``fraction``
         1: a position limit is near) keeps the box. With an observer and no noise (both
-        margins 0), the box and the jerk box bound instead the acceleration the arm is
+        margins 0), the box and the jerk box then also bound the acceleration the arm is
         predicted to do, from the deficit it met in the step just measured
         (:meth:`_within_predicted_box`), at any ``fraction`` (docs/design.md, "Executor:
         brake"). Undone by :meth:`reset`.
@@ -191,6 +189,7 @@ class JointTorqueControl:
         the tracking box (after :meth:`braking`)."""
         self.a_max, self._a, self._joints = self._track
         self._sent_box: list[float] | None = None
+        self._brake_bounds: tuple[list[float], list[float]] | None = None
         self.u = [0.0] * len(self.a_max) if u is None else [float(x) for x in u]
         self.sent = self.u
         self.n_limited = self.n_torque_limited = 0
@@ -237,71 +236,6 @@ class JointTorqueControl:
             limited = self._within_braking_boxes(u, dq) or limited
         previous, self.u = self.u, u
         return u, previous, limited
-
-    def _within_sent_box(self, u: list[float]) -> bool:
-        """While braking with an observer: cut ``u`` (in place) to the braking box narrowed by
-        ``|z|`` on both sides, ``z`` the observer's estimate of the last tick, but never below
-        :data:`executor.brake.BRAKE_FLOOR` of the limit (``floor``). Whether any was cut."""
-        cut = False
-        for j, (x, a, zj, floor) in enumerate(zip(u, self._sent_box, self.observer.z,
-                                                  self._floor, strict=True)):
-            hi = a - (zj if zj > 0.0 else -zj)
-            if hi < floor:
-                hi = floor
-            if x > hi:
-                u[j], cut = hi, True
-            elif x < -hi:
-                u[j], cut = -hi, True
-        return cut
-
-    def _within_braking_boxes(self, u: list[float], dq: Sequence[float]) -> bool:
-        """While braking with an observer: the cuts of :meth:`_within_sent_box` (a stop below
-        the full limits) and, noise-free, then :meth:`_within_predicted_box`."""
-        cut = self._narrowing and self._within_sent_box(u)
-        if self._predicting:
-            cut = self._within_predicted_box(u, dq) or cut
-        return cut
-
-    def _within_predicted_box(self, u: list[float], dq: Sequence[float]) -> bool:
-        """While braking, noise-free: cut ``u`` (in place) so that the acceleration the arm is
-        predicted to do with it, ``p = u + z_k - w^``, stays within the braking box and moves
-        by at most the jerk box from the previous prediction.
-
-        ``w^`` is the deficit the arm met in the step just measured (what the observer reads,
-        ``c_{k-2} - (dq_k - dq_{k-1}) / dt``, exact without noise), extrapolated linearly over
-        the two steps until the command acts; ``z_k`` the observer's estimate it will send
-        (its low-pass step, computed the same way). Whether any was cut."""
-        obs = self.observer
-        history = obs._sent
-        if obs._dq is None or len(history) < history.maxlen:
-            return False
-        inv_dt, beta = 1.0 / self.dt, obs._beta
-        w_now = [cj - (vj - pj) * inv_dt for cj, vj, pj in zip(history[0], dq, obs._dq,
-                                                               strict=True)]
-        w_last = self._deficit if self._deficit is not None else w_now
-        self._deficit = w_now
-        cut = False
-        for j, (x, a, (_, jdt, _, _), zj, wj, lj, pj) in enumerate(zip(
-                u, self._sent_box, self._track[2], obs.z, w_now, w_last, self.u, strict=True)):
-            slope = wj - lj
-            z_next = zj + beta * (wj - zj)
-            d = z_next - (wj + PREDICT_STEPS * slope)
-            # The previous command's predicted acceleration, with what is known now of the
-            # deficit it meets (one step less ahead).
-            prev = pj + zj - (wj + (PREDICT_STEPS - 1) * slope)
-            lo, hi = prev - jdt, prev + jdt
-            if lo < -a:
-                lo = -a
-            if hi > a:
-                hi = a
-            if lo > hi:  # both cannot hold: keep the acceleration bound nearer
-                lo = hi = a if prev > 0.0 else -a
-            p = x + d
-            if p > hi:
-                u[j], cut = hi - d, True
-            elif p < lo:
-                u[j], cut = lo - d, True
-        return cut
 
     def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
                 dq_ref: Sequence[float], dq_next: Sequence[float]
@@ -381,7 +315,15 @@ class JointTorqueControl:
         G = np.vstack([M, -M])
         bound = np.concatenate([t_hi - h, h - t_lo])
         n = u.size
-        for lb, ub in ((lo, hi), (-self._a, self._a)):
+        boxes = [(lo, hi), (-self._a, self._a)]
+        if self._sent_box is not None and self._brake_bounds is not None:
+            # Braking: the cuts of this tick's braking boxes first (_within_braking_boxes).
+            b_lo, b_hi = (np.array(b) for b in self._brake_bounds)
+            boxes = [(np.maximum(lo, b_lo), np.minimum(hi, b_hi)), (lo, hi),
+                     (np.maximum(-self._a, b_lo), np.minimum(self._a, b_hi)), boxes[1]]
+        for lb, ub in boxes:
+            if np.any(lb > ub):
+                continue
             x = qpsolvers.solve_qp(np.eye(n), -u, G, bound, lb=lb, ub=ub, solver="daqp")
             if x is not None and np.all(np.isfinite(x)):
                 return x.tolist()

@@ -170,3 +170,41 @@ def test_braking_with_an_observer_narrows_the_box_by_its_compensation(robot, fra
     observer.z = z.tolist()
     np.testing.assert_allclose(np.abs(_commands(control)).max(axis=0), keep * lim.a_max,
                                rtol=1e-6)
+
+
+def test_the_braking_narrowing_survives_a_torque_rate_cut(robot):
+    """The torque-rate limit cuts nearly every braking tick on the realistic plant, and the QP
+    that then finds the acceleration keeps the narrowing by ``|z|`` (its acceleration box is
+    intersected with it): with a rate limit of 100 N m/s the QP runs on most of the ticks of
+    :func:`_commands`, and ``|u|`` stays within the braking box less ``|z|`` (above the
+    floor), which a QP on the plain acceleration box leaves (checked by emptying the kept
+    bounds)."""
+    lim, keep = robot.limits, 1.0 - COMMAND_MARGIN
+    z = np.array([0.5, -2.0, 4.0, -6.0, 1.0, -12.0, 0.0])
+    box = np.minimum(keep * lim.a_max, (BRAKE_FRACTION + BRAKE_HEADROOM) * lim.a_max)
+    expected = np.maximum(box - np.abs(z), np.minimum(box, BRAKE_FLOOR * lim.a_max))
+
+    def braked(keep_bounds: bool):
+        observer = AccelerationObserver(DT, [1e9] * 7, time_constant=1e9, delay_periods=1)
+        control = JointTorqueControl(robot, 2500.0, 100.0, DT, tau_rate_max=100.0,
+                                     observer=observer, acceleration_margin=1e-12,
+                                     jerk_margin=1e-12)
+        control.braking(BRAKE_FRACTION)
+        observer.z = z.tolist()
+        if not keep_bounds:
+            within = control._within_braking_boxes
+
+            def forgetting(u, dq):
+                cut = within(u, dq)
+                control._brake_bounds = None
+                return cut
+
+            control._within_braking_boxes = forgetting
+        u = _commands(control)
+        return u, control.n_torque_limited
+
+    u, n_cut = braked(True)
+    assert n_cut > 200
+    assert np.all(np.abs(u) <= expected * (1 + 1e-6))
+    u_plain, _ = braked(False)
+    assert np.any(np.abs(u_plain) > expected * (1 + 1e-3))

@@ -1,0 +1,111 @@
+"""The braking boxes of the joint control on the realistic plant: :class:`BrakingBoxes`.
+
+While the brake runs with a disturbance observer (:meth:`executor.joint_control.
+JointTorqueControl.braking`), every tick's commanded acceleration ``u`` is cut further, after
+the acceleration, jerk and velocity boxes (docs/design.md, "Executor: brake"):
+
+- a stop below the full limits: to the braking box narrowed by the observer's ``|z|`` on both
+  sides, never below :data:`executor.brake.BRAKE_FLOOR` of the limits, so that what is sent,
+  ``u + z``, stays in the box (:meth:`BrakingBoxes._within_sent_box`);
+- noise-free, at any fraction: so that the acceleration the arm is predicted to do, from the
+  deficit it met in the step just measured, stays within the braking box and the jerk box
+  (:meth:`BrakingBoxes._within_predicted_box`).
+
+The bounds these cuts amount to are kept for the torque QP of the same tick, which intersects
+its acceleration box with them. A mixin of :class:`executor.joint_control.JointTorqueControl`:
+it reads the control's boxes (``_sent_box``, ``_floor``, ``_track``), its flags
+(``_narrowing``, ``_predicting``), its last command ``u`` and its observer's state.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+#: Steps between the deficit last measured and the step a command acts in (the measured step,
+#: then the interface's period of delay): how far the noise-free brake extrapolates it.
+PREDICT_STEPS = 2
+
+
+class BrakingBoxes:
+    """The braking cuts of the module docstring (a mixin of the joint control)."""
+
+    def _within_braking_boxes(self, u: list[float], dq: Sequence[float]) -> bool:
+        """While braking with an observer: the cuts of :meth:`_within_sent_box` (a stop below
+        the full limits) and, noise-free, then :meth:`_within_predicted_box`, on ``u`` (rad/s^2,
+        in place) at the estimated velocity ``dq`` (rad/s); whether any was cut. The bounds of
+        ``u`` they amount to are kept in ``_brake_bounds`` for the torque QP of the same tick,
+        so that a torque or torque-rate cut does not undo them."""
+        n = len(u)
+        lo, hi = [-math.inf] * n, [math.inf] * n
+        cut = self._narrowing and self._within_sent_box(u, lo, hi)
+        if self._predicting:
+            cut = self._within_predicted_box(u, dq, lo, hi) or cut
+        self._brake_bounds = (lo, hi)
+        return cut
+
+    def _within_sent_box(self, u: list[float], lo: list[float], hi: list[float]) -> bool:
+        """While braking with an observer: cut ``u`` (in place) to the braking box narrowed by
+        ``|z|`` on both sides, ``z`` the observer's estimate of the last tick, but never below
+        :data:`executor.brake.BRAKE_FLOOR` of the limit (``floor``). Whether any was cut; the
+        box is also narrowed into ``lo``, ``hi`` (in place, rad/s^2) for the torque QP."""
+        cut = False
+        for j, (x, a, zj, floor) in enumerate(zip(u, self._sent_box, self.observer.z,
+                                                  self._floor, strict=True)):
+            top = a - (zj if zj > 0.0 else -zj)
+            if top < floor:
+                top = floor
+            lo[j], hi[j] = max(lo[j], -top), min(hi[j], top)
+            if x > top:
+                u[j], cut = top, True
+            elif x < -top:
+                u[j], cut = -top, True
+        return cut
+
+    def _within_predicted_box(self, u: list[float], dq: Sequence[float], lo: list[float],
+                              hi: list[float]) -> bool:
+        """While braking, noise-free: cut ``u`` (in place) so that the acceleration the arm is
+        predicted to do with it, ``p = u + z_k - w^``, stays within the braking box and moves
+        by at most the jerk box from the previous prediction.
+
+        ``w^`` is the deficit the arm met in the step just measured (what the observer reads,
+        ``c_{k-2} - (dq_k - dq_{k-1}) / dt``, exact without noise), extrapolated linearly over
+        the two steps until the command acts; ``z_k`` the observer's estimate it will send
+        (its low-pass step, computed the same way). Whether any was cut; the bounds on ``u``
+        are also intersected into ``lo``, ``hi`` (replacing them where they would not meet)."""
+        obs = self.observer
+        history = obs._sent
+        if obs._dq is None or len(history) < history.maxlen:
+            return False
+        inv_dt, beta = 1.0 / self.dt, obs._beta
+        w_now = [cj - (vj - pj) * inv_dt for cj, vj, pj in zip(history[0], dq, obs._dq,
+                                                               strict=True)]
+        w_last = self._deficit if self._deficit is not None else w_now
+        self._deficit = w_now
+        cut = False
+        for j, (x, a, (_, jdt, _, _), zj, wj, lj, pj) in enumerate(zip(
+                u, self._sent_box, self._track[2], obs.z, w_now, w_last, self.u, strict=True)):
+            slope = wj - lj
+            z_next = zj + beta * (wj - zj)
+            d = z_next - (wj + PREDICT_STEPS * slope)
+            # The previous command's predicted acceleration, with what is known now of the
+            # deficit it meets (one step less ahead).
+            prev = pj + zj - (wj + (PREDICT_STEPS - 1) * slope)
+            bottom, top = prev - jdt, prev + jdt
+            if bottom < -a:
+                bottom = -a
+            if top > a:
+                top = a
+            if bottom > top:  # both cannot hold: keep the acceleration bound nearer
+                bottom = top = a if prev > 0.0 else -a
+            p = x + d
+            if p > top:
+                u[j], cut = top - d, True
+            elif p < bottom:
+                u[j], cut = bottom - d, True
+            low, high = max(lo[j], bottom - d), min(hi[j], top - d)
+            lo[j], hi[j] = (low, high) if low <= high else (bottom - d, top - d)
+        return cut
+
+
+__all__ = ["PREDICT_STEPS", "BrakingBoxes"]
