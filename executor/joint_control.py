@@ -56,6 +56,7 @@ import qpsolvers
 
 from controllers.panda import PandaModel
 from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION
+from executor.braking_box import BrakingBoxes
 from executor.disturbance import AccelerationObserver
 from executor.errors import SettingsError
 
@@ -71,7 +72,7 @@ COMMAND_MARGIN = 0.02
 BRAKE_HEADROOM = 0.5 * (1.0 - COMMAND_MARGIN - BRAKE_FRACTION)
 
 
-class JointTorqueControl:
+class JointTorqueControl(BrakingBoxes):
     """Computed torque with limits on the commanded acceleration (see the module docstring).
 
     Parameters
@@ -150,6 +151,10 @@ class JointTorqueControl:
                                 (v_max - 2.0 * lim.a_max * dt).tolist(), (v_max / dt).tolist(),
                                 strict=True))
         self._limits_a, self._track = lim.a_max, (self.a_max, self._a, self._joints)
+        # Noise-free sensing: the deficit the arm met in the last step is known exactly, and the
+        # brake bounds the acceleration it predicts the arm to do (_within_predicted_box).
+        self._predicting = observer is not None and acceleration_margin == 0.0 \
+            and jerk_margin == 0.0
         self.reset()
 
     def braking(self, fraction: float) -> None:
@@ -160,26 +165,31 @@ class JointTorqueControl:
         tracks it and half to the observer's residual ``z - w``, which passes outside the clip
         and grows while braking (the friction changes with the falling velocity faster than the
         observer follows; docs/design.md, "Executor: gains for the realistic plant"). With an
-        observer, the box is narrowed by the observer's ``|z|`` on both sides on every tick, not
-        below :data:`executor.brake.BRAKE_FLOOR` of the limits (:meth:`_within_sent_box`), so
-        that what is sent, ``u + z``, stays within the box while ``|z|`` leaves room above the
-        floor (docs/design.md, "Executor: brake"). A stop
-        planned at the full limits (``fraction`` 1: a position limit is near) keeps the box.
-        Undone by :meth:`reset`.
+        observer, the box is narrowed by the observer's ``|z|`` on both
+        sides on every tick, not below :data:`executor.brake.BRAKE_FLOOR` of the limits
+        (:meth:`_within_sent_box`), so that what is sent, ``u + z``, stays within the box while
+        ``|z|`` leaves room above the floor; a stop planned at the full limits (``fraction``
+        1: a position limit is near) keeps the box. With an observer and no noise (both
+        margins 0), the box and the jerk box then also bound the acceleration the arm is
+        predicted to do, from the deficit it met in the step just measured
+        (:meth:`_within_predicted_box`), at any ``fraction`` (docs/design.md, "Executor:
+        brake"). Undone by :meth:`reset`.
         """
         a_box = np.minimum(self._track[1], (fraction + BRAKE_HEADROOM) * self._limits_a)
         self.a_max, self._a = a_box.tolist(), a_box
         self._joints = [(a, *rest[1:]) for a, rest in zip(self.a_max, self._track[2],
                                                            strict=True)]
-        if self.observer is not None and fraction < 1.0:
+        if self.observer is not None and (fraction < 1.0 or self._predicting):
             self._sent_box = self.a_max
             self._floor = np.minimum(a_box, BRAKE_FLOOR * self._limits_a).tolist()
+            self._narrowing, self._deficit = fraction < 1.0, None
 
     def reset(self, u: Sequence[float] | None = None) -> None:
         """Set the previous command (rad/s^2; default 0), zero :attr:`n_limited` and restore
         the tracking box (after :meth:`braking`)."""
         self.a_max, self._a, self._joints = self._track
         self._sent_box: list[float] | None = None
+        self._brake_bounds: tuple[list[float], list[float]] | None = None
         self.u = [0.0] * len(self.a_max) if u is None else [float(x) for x in u]
         self.sent = self.u
         self.n_limited = self.n_torque_limited = 0
@@ -223,25 +233,9 @@ class JointTorqueControl:
                 limited = True
             u.append(x)
         if self._sent_box is not None:
-            limited = self._within_sent_box(u) or limited
+            limited = self._within_braking_boxes(u, dq) or limited
         previous, self.u = self.u, u
         return u, previous, limited
-
-    def _within_sent_box(self, u: list[float]) -> bool:
-        """While braking with an observer: cut ``u`` (in place) to the braking box narrowed by
-        ``|z|`` on both sides, ``z`` the observer's estimate of the last tick, but never below
-        :data:`executor.brake.BRAKE_FLOOR` of the limit (``floor``). Whether any was cut."""
-        cut = False
-        for j, (x, a, zj, floor) in enumerate(zip(u, self._sent_box, self.observer.z,
-                                                  self._floor, strict=True)):
-            hi = a - (zj if zj > 0.0 else -zj)
-            if hi < floor:
-                hi = floor
-            if x > hi:
-                u[j], cut = hi, True
-            elif x < -hi:
-                u[j], cut = -hi, True
-        return cut
 
     def command(self, q: Sequence[float], dq: Sequence[float], q_ref: Sequence[float],
                 dq_ref: Sequence[float], dq_next: Sequence[float]
@@ -321,7 +315,15 @@ class JointTorqueControl:
         G = np.vstack([M, -M])
         bound = np.concatenate([t_hi - h, h - t_lo])
         n = u.size
-        for lb, ub in ((lo, hi), (-self._a, self._a)):
+        boxes = [(lo, hi), (-self._a, self._a)]
+        if self._sent_box is not None and self._brake_bounds is not None:
+            # Braking: the cuts of this tick's braking boxes first (_within_braking_boxes).
+            b_lo, b_hi = (np.array(b) for b in self._brake_bounds)
+            boxes = [(np.maximum(lo, b_lo), np.minimum(hi, b_hi)), (lo, hi),
+                     (np.maximum(-self._a, b_lo), np.minimum(self._a, b_hi)), boxes[1]]
+        for lb, ub in boxes:
+            if np.any(lb > ub):
+                continue
             x = qpsolvers.solve_qp(np.eye(n), -u, G, bound, lb=lb, ub=ub, solver="daqp")
             if x is not None and np.all(np.isfinite(x)):
                 return x.tolist()
