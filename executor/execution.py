@@ -10,6 +10,8 @@ plots and the summary and swap the folder in.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,6 +24,7 @@ from executor.faults import Fault
 from executor.interrupt import interruptible
 from executor.loop import CHUNK_TICKS, ControlLoop, run_control_loop
 from executor.plan import Plan, SampledPlan
+from executor.plant import Plant
 from executor.plants import controller_model, make_plant
 from executor.prepare import RunSetup, check_run_size, prepare_run
 from executor.runfolder import RunFolder, open_run_folder
@@ -33,6 +36,9 @@ from executor.status import CRASHED, INCOMPLETE, OK
 from executor.summary import summarize
 
 logger = logging.getLogger(__name__)
+
+#: Where a run gets its plant: ``plants(settings, robot)``, a context manager yielding it.
+PlantSource = Callable[[ExecutorSettings, PandaModel], AbstractContextManager[Plant]]
 
 
 @dataclass
@@ -73,7 +79,7 @@ class ExecutionResult:
 
 def execute(plan: Plan, settings: ExecutorSettings | None = None,
             out_dir: str | Path | RunFolder | None = None, *, robot: PandaModel | None = None,
-            overwrite: bool = False) -> ExecutionResult:
+            overwrite: bool = False, plants: PlantSource | None = None) -> ExecutionResult:
     """Execute a Cartesian plan on the simulated Panda and measure how it went.
 
     Parameters
@@ -91,6 +97,10 @@ def execute(plan: Plan, settings: ExecutorSettings | None = None,
         A model to reuse across calls (loading one takes tens of ms).
     overwrite : bool
         Replace ``out_dir`` wholesale even if it holds files no run wrote.
+    plants : callable, optional
+        Where the run's plant comes from (default :func:`executor.plants.make_plant`, built
+        and closed by this run); :class:`executor.reuse.RolloutSession` passes one that keeps
+        its plant for the next run.
 
     Returns
     -------
@@ -137,7 +147,8 @@ def execute(plan: Plan, settings: ExecutorSettings | None = None,
                 result = _conclude(plan, settings, None, recorder.log(), fault, {}, folder)
             else:
                 recorder = RunRecorder(setup.capacity)
-                result = _run(plan, settings, setup, recorder, ik_settings, folder, interrupt)
+                result = _run(plan, settings, setup, recorder, ik_settings, folder, interrupt,
+                              make_plant if plants is None else plants)
         except BaseException as exc:
             if folder is not None:
                 _write_crashed(folder, recorder, settings, exc)
@@ -151,14 +162,15 @@ def execute(plan: Plan, settings: ExecutorSettings | None = None,
 
 
 def _run(plan: Plan, settings: ExecutorSettings, setup: RunSetup, recorder: RunRecorder,
-         ik_settings, folder: RunFolder | None, interrupt) -> ExecutionResult:
+         ik_settings, folder: RunFolder | None, interrupt, plants: PlantSource
+         ) -> ExecutionResult:
     if setup.unreachable_at_s is not None:
         logger.warning("%s: IK finds no configuration from t = %.3f s of the plan on; the run "
                        "will stop there", plan.source, setup.unreachable_at_s)
     if setup.scaling.factor > 1.0:
         logger.warning("%s: %s", plan.source, setup.scaling.describe())
     robot = setup.robot
-    with make_plant(settings, robot) as plant:
+    with plants(settings, robot) as plant:
         estimator = make_estimator(settings.measurement_noise_std, settings.estimator_accel_std,
                                    settings.dt, np.random.default_rng(settings.seed), robot.nq)
         controller = FusedDiffIKController(robot, ik_settings)

@@ -1,7 +1,9 @@
 """One item of a batch executed in a worker: :func:`run_item`, the function every backend runs.
 
 It lives in its own importable module, so joblib's and Ray's workers find it by name whatever
-module the launching process runs as ``__main__``. :func:`run_item_with_track` also returns the
+module the launching process runs as ``__main__``. A worker keeps its model and its simulator
+from one item to the next (:class:`executor.reuse.RolloutSession`), and its items write no
+files unless they are given a run folder. :func:`run_item_with_track` also returns the
 executed TCP motion on the plan's own time grid (:func:`executed_on_plan_times`), for
 experiments that score what the arm did rather than the summary alone.
 """
@@ -15,9 +17,9 @@ import signal
 
 import numpy as np
 
-from controllers.panda import PandaModel
-from executor.execution import ExecutionResult, execute
+from executor.execution import ExecutionResult
 from executor.plan import Plan
+from executor.reuse import RolloutSession
 from executor.settings import ExecutorSettings
 
 CRASHED = "crashed"
@@ -31,9 +33,10 @@ Item = tuple[int, Plan, ExecutorSettings, str | None]
 
 
 @functools.cache
-def _robot() -> PandaModel:
-    """One Pinocchio model per worker process (loading one takes tens of ms)."""
-    return PandaModel()
+def _session() -> RolloutSession:
+    """One session per worker process: its Pinocchio model and its simulator, kept from one
+    item to the next (:mod:`executor.reuse`, tested equal to executing each item afresh)."""
+    return RolloutSession()
 
 
 def _execute(item: Item) -> ExecutionResult:
@@ -41,7 +44,7 @@ def _execute(item: Item) -> ExecutionResult:
     hook = os.environ.get(KILL_HOOK_ENV)
     if hook and hook in plan.source:  # the tests' stand-in for a worker that dies
         os.kill(os.getpid(), signal.SIGKILL)
-    return execute(plan, settings, run_dir, robot=_robot())
+    return _session().execute(plan, settings, run_dir)
 
 
 def run_item(item: Item) -> tuple[int, dict]:

@@ -122,13 +122,13 @@ def test_an_exception_in_one_execution_does_not_stop_the_batch(monkeypatch, plan
         def __init__(self, plan):
             self.summary = {"status": "ok", "source": plan.source}
 
-    def fake_execute(plan, settings, out_dir, robot):
+    def fake_execute(session, plan, settings, out_dir):
         calls.append(plan.source)
         if plan.source == "unreachable plan":
             raise RuntimeError("simulator exploded")
         return Result(plan)
 
-    monkeypatch.setattr(worker, "execute", fake_execute)
+    monkeypatch.setattr(worker.RolloutSession, "execute", fake_execute)
     summaries = run_batch(plans, SETTINGS, backend="serial", progress=False)
     assert len(calls) == len(plans)
     assert [s["status"] for s in summaries] == ["ok", "crashed", "ok", "ok"]

@@ -1,0 +1,107 @@
+"""Benchmark of executed rollouts that reuse their simulator; prints one JSON object.
+
+The rollouts are those of the executed REPS experiment (``python -m scenarios reps --execute``):
+plans drawn from the feeding scenario's weight-space search distribution, executed on the
+realistic plant (the command line's default) without run folders, scored by their track. Each
+rollout runs twice, alternating which goes first: through the plain path, as the batch worker
+ran them before (:func:`executor.execution.execute` with a model reused, a plant built and
+closed per run), and through :class:`executor.reuse.RolloutSession` (model and plant kept).
+Reported: the median time of a rollout each way, and their ratio (plain / reuse); the same run
+times the parts of a rollout's set-up (building and closing the plant, the preparation of the
+reference with its time scaling) and takes the control loop's own time from the summaries.
+The two paths must give identical summaries (apart from the wall-clock entries) and tracks.
+
+No target: the reuse removes the plant's set-up only, a few percent of a rollout whose control
+loop is most of its cost (docs/design.md, "Executor: rollouts that reuse their simulator").
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from controllers.panda import PandaModel  # noqa: E402
+from executor.execution import execute  # noqa: E402
+from executor.plants import make_plant  # noqa: E402
+from executor.prepare import prepare_run  # noqa: E402
+from executor.reuse import RolloutSession  # noqa: E402
+from executor.settings import ExecutorSettings  # noqa: E402
+from scenarios.batch.tables import without_timing  # noqa: E402
+from scenarios.batch.worker import executed_on_plan_times  # noqa: E402
+from scenarios.experiments.reps_learning import build_task, make_search  # noqa: E402
+from scenarios.pipeline.plans import plan_from_samples  # noqa: E402
+
+N_ROLLOUTS = 8
+
+
+def feeding_plans(n: int) -> list:
+    """``n`` plans of the executed REPS experiment's first batch (feeding, weight space)."""
+    task = build_task("feeding", 0)
+    search = make_search(task, "baseline", 1.0)
+    draw = search.draw(n, np.random.default_rng(0))
+    positions = search.model.trajectory(draw.weights)[0]
+    return [plan_from_samples(task.model.promp_.times_, p) for p in positions]
+
+
+def _timed(fn):
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def _same(a, b) -> bool:
+    ta, tb = executed_on_plan_times(a), executed_on_plan_times(b)
+    return (repr(without_timing(a.summary)) == repr(without_timing(b.summary))
+            and all(np.array_equal(ta[k], tb[k]) for k in ta))
+
+
+def main() -> dict:
+    plans = feeding_plans(N_ROLLOUTS)
+    base = dataclasses.replace(ExecutorSettings(plant="panda"), plots=False)
+    robot = PandaModel()
+    session = RolloutSession(robot)
+    session.execute(plans[0], base)  # warm both paths' imports and caches, untimed
+    execute(plans[0], base, robot=robot)
+    plain, reuse, loop, build, prepare, identical = [], [], [], [], [], True
+    for i, plan in enumerate(plans):
+        settings = dataclasses.replace(base, seed=1000 + i)
+        runs = [("plain", lambda p=plan, s=settings: execute(p, s, robot=robot)),
+                ("reuse", lambda p=plan, s=settings: session.execute(p, s))]
+        results = {}
+        for name, fn in (runs if i % 2 == 0 else runs[::-1]):
+            results[name], dt = _timed(fn)
+            (plain if name == "plain" else reuse).append(dt)
+        identical &= _same(results["plain"], results["reuse"])
+        loop.append(float(results["plain"].summary["wall_time_s"]))
+        build.append(_timed(lambda s=settings: make_plant(s, robot).close())[1])
+        prepare.append(_timed(lambda p=plan, s=settings: prepare_run(p, s, robot))[1])
+    session.close()
+    med = {k: float(np.median(v)) for k, v in (("plain", plain), ("reuse", reuse),
+                                                ("loop", loop), ("build", build),
+                                                ("prepare", prepare))}
+    return {
+        "benchmark": "executed REPS rollouts (feeding, plant panda): plain vs reused simulator",
+        "n_rollouts": N_ROLLOUTS,
+        "plain_rollout_s_median": med["plain"],
+        "reuse_rollout_s_median": med["reuse"],
+        "ratio_plain_over_reuse": med["plain"] / med["reuse"],
+        "saved_s_per_rollout": med["plain"] - med["reuse"],
+        "plant_build_and_close_s_median": med["build"],
+        "prepare_run_s_median": med["prepare"],
+        "control_loop_s_median": med["loop"],
+        "loop_fraction_of_plain": med["loop"] / med["plain"],
+        "identical_results": bool(identical),
+        "plain_rollout_s": plain,
+        "reuse_rollout_s": reuse,
+    }
+
+
+if __name__ == "__main__":
+    print(json.dumps(main(), indent=2))
