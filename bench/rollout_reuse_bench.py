@@ -5,18 +5,21 @@ plans drawn from the feeding scenario's weight-space search distribution, execut
 realistic plant (the command line's default) without run folders, scored by their track. Each
 rollout runs twice, alternating which goes first: through the plain path, as the batch worker
 ran them before (:func:`executor.execution.execute` with a model reused, a plant built and
-closed per run), and through :class:`executor.reuse.RolloutSession` (model and plant kept).
-Reported: the median time of a rollout each way, and their ratio (plain / reuse); the same run
-times the parts of a rollout's set-up (building and closing the plant, the preparation of the
-reference with its time scaling) and takes the control loop's own time from the summaries.
-The two paths must give identical summaries (apart from the wall-clock entries) and tracks.
+closed per run, the IK's normal equations solved by ``scipy.linalg.solve``), and through
+:class:`executor.reuse.RolloutSession` (model and plant kept, the IK on
+:func:`controllers.panda.solve_spd`). Reported: the median time of a rollout each way, and
+their ratio (plain / reuse); the same run times the parts of a rollout's set-up (building and
+closing the plant; the preparation of the reference with its time scaling, whose IK pass is
+most of it, with either solve) and takes the control loop's own time from the summaries. The
+two paths must give identical summaries (apart from the wall-clock entries) and tracks.
 
-No target: the reuse removes the plant's set-up only, a few percent of a rollout whose control
-loop is most of its cost (docs/design.md, "Executor: rollouts that reuse their simulator").
+No target: both changes remove set-up only, a few percent of a rollout whose control loop is
+most of its cost (docs/design.md, "Executor: rollouts that reuse their simulator").
 """
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import sys
@@ -24,9 +27,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+import scipy.linalg
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+import controllers.panda as panda  # noqa: E402
 from controllers.panda import PandaModel  # noqa: E402
 from executor.execution import execute  # noqa: E402
 from executor.plants import make_plant  # noqa: E402
@@ -50,6 +55,22 @@ def feeding_plans(n: int) -> list:
     return [plan_from_samples(task.model.promp_.times_, p) for p in positions]
 
 
+@contextlib.contextmanager
+def scipy_solve():
+    """The IK's normal equations through ``scipy.linalg.solve``, as before ``solve_spd``."""
+    fast = panda.solve_spd
+    panda.solve_spd = lambda a, b: scipy.linalg.solve(a, b, assume_a="pos")
+    try:
+        yield
+    finally:
+        panda.solve_spd = fast
+
+
+def _plain(plan, settings, robot):
+    with scipy_solve():
+        return execute(plan, settings, robot=robot)
+
+
 def _timed(fn):
     t0 = time.perf_counter()
     out = fn()
@@ -68,11 +89,12 @@ def main() -> dict:
     robot = PandaModel()
     session = RolloutSession(robot)
     session.execute(plans[0], base)  # warm both paths' imports and caches, untimed
-    execute(plans[0], base, robot=robot)
-    plain, reuse, loop, build, prepare, identical = [], [], [], [], [], True
+    _plain(plans[0], base, robot)
+    plain, reuse, loop, build, prepare, prepare_scipy = [], [], [], [], [], []
+    identical = True
     for i, plan in enumerate(plans):
         settings = dataclasses.replace(base, seed=1000 + i)
-        runs = [("plain", lambda p=plan, s=settings: execute(p, s, robot=robot)),
+        runs = [("plain", lambda p=plan, s=settings: _plain(p, s, robot)),
                 ("reuse", lambda p=plan, s=settings: session.execute(p, s))]
         results = {}
         for name, fn in (runs if i % 2 == 0 else runs[::-1]):
@@ -82,10 +104,13 @@ def main() -> dict:
         loop.append(float(results["plain"].summary["wall_time_s"]))
         build.append(_timed(lambda s=settings: make_plant(s, robot).close())[1])
         prepare.append(_timed(lambda p=plan, s=settings: prepare_run(p, s, robot))[1])
+        with scipy_solve():
+            prepare_scipy.append(_timed(lambda p=plan, s=settings: prepare_run(p, s, robot))[1])
     session.close()
     med = {k: float(np.median(v)) for k, v in (("plain", plain), ("reuse", reuse),
                                                 ("loop", loop), ("build", build),
-                                                ("prepare", prepare))}
+                                                ("prepare", prepare),
+                                                ("prepare_scipy", prepare_scipy))}
     return {
         "benchmark": "executed REPS rollouts (feeding, plant panda): plain vs reused simulator",
         "n_rollouts": N_ROLLOUTS,
@@ -95,6 +120,8 @@ def main() -> dict:
         "saved_s_per_rollout": med["plain"] - med["reuse"],
         "plant_build_and_close_s_median": med["build"],
         "prepare_run_s_median": med["prepare"],
+        "prepare_run_scipy_solve_s_median": med["prepare_scipy"],
+        "prepare_ratio_scipy_over_lapack": med["prepare_scipy"] / med["prepare"],
         "control_loop_s_median": med["loop"],
         "loop_fraction_of_plain": med["loop"] / med["plain"],
         "identical_results": bool(identical),

@@ -16,6 +16,7 @@ import pathlib
 import numpy as np
 import pinocchio as pin
 import scipy.linalg
+from scipy.linalg import lapack
 
 from controllers.errors import InvalidConfigurationError, UnreachableTargetError
 from controllers.kinematics import Kinematics
@@ -34,6 +35,36 @@ from controllers.validation import as_finite_vector
 # Module-level names for the 1 kHz path (saves attribute lookups on the pinocchio module).
 _frame_jacobian = pin.computeFrameJacobian
 _LOCAL_WORLD_ALIGNED = pin.LOCAL_WORLD_ALIGNED
+_dposv = lapack.dposv
+
+
+def is_rotation(rows: list) -> bool:
+    """Whether the finite 3 x 3 matrix of ``rows`` (lists of floats) is a rotation: the test of
+    ``np.allclose(R.T @ R, np.eye(3), atol=1e-6)`` (so 1e-6 + 1e-5 on the diagonal) and
+    ``det R > 0``, on nine Python floats (~3 µs instead of ~80 µs; the IK validates its target
+    rotation on every call, and the time scaling calls it hundreds of times per run)."""
+    (a, b, c), (d, e, f), (g, h, i) = rows
+    diagonal = (abs(a * a + d * d + g * g - 1.0), abs(b * b + e * e + h * h - 1.0),
+                abs(c * c + f * f + i * i - 1.0))
+    off = (abs(a * b + d * e + g * h), abs(a * c + d * f + g * i), abs(b * c + e * f + h * i))
+    if max(diagonal) > 1e-6 + 1e-5 or max(off) > 1e-6:
+        return False
+    return a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g) > 0
+
+
+def solve_spd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``x`` with ``a x = b`` for a symmetric positive definite ``a`` (n, n) and ``b`` (n,).
+
+    LAPACK's ``dposv`` (Cholesky), the routine behind ``scipy.linalg.solve(a, b,
+    assume_a="pos")``, called without that function's input checks and condition estimate,
+    which cost ~70 µs of its ~75 µs at n = 6: the same solution to the bit (tested against
+    scipy on random systems). An ``a`` that is not positive definite, or a non-finite
+    solution, goes through scipy's solve, which raises as before.
+    """
+    _, x, info = _dposv(a, b)
+    if info != 0 or not np.isfinite(x).all():
+        return scipy.linalg.solve(a, b, assume_a="pos")
+    return x
 
 
 class PandaModel:
@@ -122,7 +153,7 @@ class PandaModel:
             raise InvalidConfigurationError(f"{name} must be numeric, got {rotation!r}") from exc
         if R.shape != (3, 3) or not np.all(np.isfinite(R)):
             raise InvalidConfigurationError(f"{name} must be a finite (3, 3) array")
-        if not (np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.linalg.det(R) > 0):
+        if not is_rotation(R.tolist()):
             raise InvalidConfigurationError(f"{name} is not a rotation matrix (R^T R != I)")
         return R
 
@@ -314,7 +345,7 @@ class PandaModel:
                 return q
             # Damped normal equations (J^T J + lam I) dq = J^T e, solved in the small task space.
             JJt = J @ J.T
-            dq = J.T @ scipy.linalg.solve(JJt + lam * np.eye(JJt.shape[0]), e, assume_a="pos")
+            dq = J.T @ solve_spd(JJt + lam * np.eye(JJt.shape[0]), e)
             q_try = np.clip(q + dq, q_min, q_max)
             e_try, J_try = residual(q_try)
             cost_try = e_try @ e_try

@@ -166,3 +166,68 @@ def test_ik_rejects_bad_targets(robot):
         robot.ik([np.nan, 0.0, 0.5])
     with pytest.raises(InvalidConfigurationError, match="rotation"):
         robot.ik([0.4, 0.0, 0.5], rotation=2 * np.eye(3))
+
+
+def test_the_spd_solve_is_scipys_bit_for_bit():
+    """The IK's damped normal equations (J J^T + lam I) x = e, n = 3 and 6, lam 1e-9..1e3."""
+    import scipy.linalg
+
+    from controllers.panda import solve_spd
+
+    rng = np.random.default_rng(8)
+    for n in (3, 6):
+        for _ in range(2000):
+            J = rng.normal(size=(n, 7)) * rng.uniform(0.01, 2.0)
+            a = J @ J.T + 10.0 ** rng.uniform(-9, 3) * np.eye(n)
+            b = rng.normal(size=n) * 10.0 ** rng.uniform(-8, 0)
+            np.testing.assert_array_equal(solve_spd(a, b),
+                                          scipy.linalg.solve(a, b, assume_a="pos"))
+    with pytest.raises(np.linalg.LinAlgError):  # not positive definite: scipy's error
+        solve_spd(-np.eye(3), np.ones(3))
+
+
+def test_ik_along_a_path_is_unchanged_by_the_lapack_solve(robot, monkeypatch):
+    """Warm-started IK along a curve (as the time scaling runs it), against scipy's solve."""
+    import scipy.linalg
+
+    import controllers.panda as panda
+
+    t = np.linspace(0.0, 1.0, 60)
+    path = np.array([0.45, 0.0, 0.45]) + 0.1 * np.stack(
+        [np.sin(2 * np.pi * t), np.cos(2 * np.pi * t) - 1.0, 0.5 * t], axis=1)
+    q0 = robot.ik(path[0])
+    R = robot.fk(q0)[1]
+
+    def solve_path():
+        qs, q = [], q0
+        for p_ in path[1:]:
+            q = robot.ik(p_, R, q0=q, tol=1e-7)
+            qs.append(q)
+        return np.array(qs)
+
+    fast = solve_path()
+    monkeypatch.setattr(panda, "solve_spd",
+                        lambda a, b: scipy.linalg.solve(a, b, assume_a="pos"))
+    np.testing.assert_array_equal(solve_path(), fast)
+
+
+def test_the_rotation_check_decides_as_numpy_allclose():
+    """Near-rotations perturbed around the tolerance, and reflections, against NumPy."""
+    from scipy.spatial.transform import Rotation
+
+    from controllers.panda import is_rotation
+
+    rng = np.random.default_rng(9)
+    rotations = Rotation.random(3000, random_state=10).as_matrix()
+    decided = {True: 0, False: 0}
+    for R in rotations:
+        M = R + rng.normal(size=(3, 3)) * 10.0 ** rng.uniform(-8, -4)
+        if rng.uniform() < 0.2:
+            M = -M  # a reflection (det < 0) whatever its orthogonality
+        residual = np.abs(M.T @ M - np.eye(3)) - (1e-6 + 1e-5 * np.eye(3))
+        if np.min(np.abs(residual)) < 1e-12:
+            continue  # on the boundary itself rounding may decide either way
+        expected = bool(np.allclose(M.T @ M, np.eye(3), atol=1e-6) and np.linalg.det(M) > 0)
+        assert is_rotation(M.tolist()) is expected
+        decided[expected] += 1
+    assert min(decided.values()) > 300  # both outcomes well represented
