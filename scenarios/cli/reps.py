@@ -11,6 +11,7 @@ from scenarios.batch.runner import BACKENDS
 from scenarios.cli import values
 from scenarios.cli.contract import EXIT_OK
 from scenarios.experiments.reps_learning import REPS_MODES, reps_experiment, to_markdown
+from scenarios.experiments.reps_merge import merge_files
 from scenarios.tasks.registry import scenario_names
 
 
@@ -49,6 +50,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     p.add_argument("--jobs", type=values.jobs, default=1, help="parallel executions")
     p.add_argument("--backend", default="joblib", choices=BACKENDS)
     p.add_argument("--out", type=Path, default=Path("runs/reps"))
+    p.add_argument("--merge", type=Path, nargs="+", default=None, metavar="REPS_JSON",
+                   help="learn nothing: join the reps.json of earlier runs of one setup with "
+                        "different learners into one table and figure in OUT (each learner "
+                        "draws from its own streams, so its rows are those of a joint run)")
     add_plant_options(p)
     harden(p)
     p.set_defaults(run=run)
@@ -56,7 +61,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
 
 
 def run(args: argparse.Namespace) -> int:
-    """Learn every mode's curves; print the table and where the outputs are."""
+    """Learn every mode's curves (or merge earlier runs); print the table and the outputs."""
+    if args.merge is not None:
+        print(to_markdown(merge_files(args.merge, args.out)))
+        print(f"outputs in {args.out}/ (reps.json, reps.md, reps_curves.png)")
+        return EXIT_OK
     res = reps_experiment(args.scenario, args.modes, args.beta, args.updates, args.samples,
                           args.repetitions, args.epsilon, args.msa_weight, args.seed,
                           args.execute, args.out, jobs=args.jobs, backend=args.backend,

@@ -23,7 +23,7 @@ def summary_rows(result: dict) -> list[dict]:
     rows = []
     for lab, c in curves.items():
         last = c[:, -1]
-        row = {"mode": lab, "search_dim": result["search_dims"][lab],
+        row = {"mode": lab, "search_dim": result["search_dims"][lab], "runs": len(c),
                "first_mean": float(c[:, 0].mean()), "last_mean": float(last.mean()),
                "last_std": float(last.std()),
                "improved_in_runs": int(np.sum(c[:, -1] > c[:, 0])),
@@ -51,12 +51,16 @@ def to_markdown(result: dict) -> str:
                 if "last_minus_baseline" in r and r["mode"] != "baseline" else "")
         line = [r["mode"], r["search_dim"], f"{r['first_mean']:.4f}",
                 f"{r['last_mean']:.4f} ± {r['last_std']:.4f}", diff,
-                f"{r['improved_in_runs']}/{result['repetitions']}", f"{r['kl_max']:.3g}"]
-        line += [f"{r['faulted_rollouts']}/{result['rollouts_per_mode']}"] if executed else []
+                f"{r['improved_in_runs']}/{r['runs']}", f"{r['kl_max']:.3g}"]
+        rollouts = r["runs"] * (result["updates"] + 1) * result["samples_per_update"]
+        line += [f"{r['faulted_rollouts']}/{rollouts}"] if executed else []
         body.append(line)
     what = "executed" if executed else "planned"
+    runs = sorted({r["runs"] for r in result["rows"]})
+    # Merged runs (reps --merge) may hold learners of different numbers of repetitions.
+    repetitions = f"{runs[0]}" if len(runs) == 1 else f"{runs[0]}–{runs[-1]}"
     text = (f"#### REPS, {result['scenario']} ({result['updates']} updates × "
-            f"{result['samples_per_update']} samples, {result['repetitions']} repetitions, "
+            f"{result['samples_per_update']} samples, {repetitions} repetitions, "
             f"{what}; ε = {result['epsilon']:g}, β = {result['beta']:g}, writhe-space "
             f"mapping: {result['mapping']})\n\n{markdown_table(header, body)}\n\n"
             f"Goal G = {np.round(np.asarray(result['goal_m'], float), 3).tolist()} m; MSA "
@@ -102,7 +106,8 @@ def plot_curves(result: dict, path: Path) -> Path:
     fig = Figure(figsize=(6.2 * len(panels), 4.4))
     axes = fig.subplots(1, len(panels), squeeze=False, sharey=True)[0]
     cmap = learner_colours(list(curves))
-    n_runs = result["repetitions"]
+    counts = sorted({len(c) for c in curves.values()})
+    n_runs = f"{counts[0]}–{counts[-1]}" if len(counts) > 1 else f"{counts[0]}"
     for ax, (labels, title) in zip(axes, panels, strict=True):
         for lab in labels:
             c = curves[lab]
