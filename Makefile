@@ -44,7 +44,8 @@ figures: $(STAMP)
 # The README's executed columns and curves: every plan on the simulated Panda (the realistic
 # plant). Rerun after a change of the plant or the executor; each table names the plant and code
 # it came from. On this project's 2-core machines one execution costs 2-5 s of CPU: the MSA
-# table's 440 executions take about 30 min, the executed REPS about two hours with JOBS=2.
+# table's 440 executions take about 30 min, the executed REPS (6160 executions) about 2.7 hours
+# with JOBS=2.
 JOBS ?= 2
 # Executed REPS: weight space against writhe space, the paper's 10 repetitions x 11 batches x
 # 20 rollouts (4400 executions). Every learner of the planned tables
@@ -53,10 +54,17 @@ JOBS ?= 2
 # repetitions of every learner.
 REPS_EXECUTED_REPETITIONS ?= 10
 REPS_EXECUTED_MODES ?= baseline writhe-space
+# Its no-writhe controls, executed at 4 repetitions (1760 executions, about 75 min on one core),
+# then one table and figure of all four (reps --merge: each learner draws from its own streams,
+# so separate runs of one setup are the rows of a joint one).
+REPS_CONTROL_REPETITIONS ?= 4
+REPS_CONTROL_MODES ?= context-space pca-space
 experiments: $(STAMP)
 	MPLBACKEND=Agg $(BIN)/python -m scenarios msa-table --scenario all --samples 1000 --execute 10 --jobs $(JOBS) --out $(OUT)/msa_table
 	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --scenario feeding --execute --modes $(REPS_EXECUTED_MODES) --repetitions $(REPS_EXECUTED_REPETITIONS) --jobs $(JOBS) --out $(OUT)/reps/feeding_executed
-	cp $(OUT)/reps/feeding_executed/reps_curves.png docs/reps_curves_feeding_executed.png
+	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --scenario feeding --execute --modes $(REPS_CONTROL_MODES) --repetitions $(REPS_CONTROL_REPETITIONS) --jobs $(JOBS) --out $(OUT)/reps/feeding_executed_controls
+	MPLBACKEND=Agg $(BIN)/python -m scenarios reps --merge $(OUT)/reps/feeding_executed/reps.json $(OUT)/reps/feeding_executed_controls/reps.json --out $(OUT)/reps/feeding_executed_all
+	cp $(OUT)/reps/feeding_executed_all/reps_curves.png docs/reps_curves_feeding_executed.png
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
