@@ -14,7 +14,10 @@ most of it, with either solve) and takes the control loop's own time from the su
 two paths must give identical summaries (apart from the wall-clock entries) and tracks.
 
 No target: both changes remove set-up only, a few percent of a rollout whose control loop is
-most of its cost (docs/design.md, "Executor: rollouts that reuse their simulator").
+most of its cost (docs/design.md, "Executor: rollouts that reuse their simulator"). On a shared
+machine the loops of 8 rollouts vary by about 15 % from run to run, more than the change, so
+the whole rollouts' ratio is noisy; ``setup_saved_s`` (the plant's set-up plus the
+preparation's gain, timed apart) and ``ratio_from_parts`` are the steadier figures.
 """
 
 from __future__ import annotations
@@ -90,7 +93,7 @@ def main() -> dict:
     session = RolloutSession(robot)
     session.execute(plans[0], base)  # warm both paths' imports and caches, untimed
     _plain(plans[0], base, robot)
-    plain, reuse, loop, build, prepare, prepare_scipy = [], [], [], [], [], []
+    plain, reuse, loop, loop_reuse, build, prepare, prepare_scipy = [], [], [], [], [], [], []
     identical = True
     for i, plan in enumerate(plans):
         settings = dataclasses.replace(base, seed=1000 + i)
@@ -102,13 +105,15 @@ def main() -> dict:
             (plain if name == "plain" else reuse).append(dt)
         identical &= _same(results["plain"], results["reuse"])
         loop.append(float(results["plain"].summary["wall_time_s"]))
+        loop_reuse.append(float(results["reuse"].summary["wall_time_s"]))
         build.append(_timed(lambda s=settings: make_plant(s, robot).close())[1])
         prepare.append(_timed(lambda p=plan, s=settings: prepare_run(p, s, robot))[1])
         with scipy_solve():
             prepare_scipy.append(_timed(lambda p=plan, s=settings: prepare_run(p, s, robot))[1])
     session.close()
     med = {k: float(np.median(v)) for k, v in (("plain", plain), ("reuse", reuse),
-                                                ("loop", loop), ("build", build),
+                                                ("loop", loop), ("loop_reuse", loop_reuse),
+                                                ("build", build),
                                                 ("prepare", prepare),
                                                 ("prepare_scipy", prepare_scipy))}
     return {
@@ -123,7 +128,13 @@ def main() -> dict:
         "prepare_run_scipy_solve_s_median": med["prepare_scipy"],
         "prepare_ratio_scipy_over_lapack": med["prepare_scipy"] / med["prepare"],
         "control_loop_s_median": med["loop"],
+        "control_loop_reuse_s_median": med["loop_reuse"],
         "loop_fraction_of_plain": med["loop"] / med["plain"],
+        # The parts the change removes, timed apart: steadier than the whole rollouts' ratio,
+        # whose control loops vary by +-15 % from run to run on a shared machine.
+        "setup_saved_s": med["build"] + med["prepare_scipy"] - med["prepare"],
+        "ratio_from_parts": med["plain"] / (med["plain"] - med["build"] - med["prepare_scipy"]
+                                            + med["prepare"]),
         "identical_results": bool(identical),
         "plain_rollout_s": plain,
         "reuse_rollout_s": reuse,
