@@ -57,6 +57,7 @@ from controllers.panda import PandaModel  # noqa: E402
 from executor import ExecutorSettings, Plan, execute, load_plan  # noqa: E402
 from executor.errors import PlanError  # noqa: E402
 from executor.plant_fused import FusedPandaPlant  # noqa: E402
+from executor.plant_panda import PandaPlant  # noqa: E402
 from executor.runfolder import foreign_files, read_manifest, staging_path  # noqa: E402
 from executor.sim import PandaSim  # noqa: E402
 from executor.status import FAULTS  # noqa: E402
@@ -150,13 +151,10 @@ def injected(kind: str, rng: np.random.Generator):
     at = int(rng.integers(300, 1200))
     with contextlib.ExitStack() as stack:
         if kind == "nan_state":
-            original = PandaSim.state
-
-            def state(self):
-                q, dq = original(self)
-                return ([float("nan")] + q[1:], dq) if self.n_steps == at else (q, dq)
-
-            stack.enter_context(mock.patch.object(PandaSim, "state", state))
+            # Every plant's own state: the realistic plants read PyBullet themselves
+            # (patching PandaSim's alone never turned the panda plant's state NaN).
+            for cls in (PandaSim, PandaPlant, FusedPandaPlant):
+                stack.enter_context(mock.patch.object(cls, "state", _nan_state(cls.state, at)))
         elif kind == "qp_failure":
             error = QPInfeasibleError if rng.random() < 0.5 else QPError
 
@@ -174,6 +172,16 @@ def injected(kind: str, rng: np.random.Generator):
             for cls in (PandaSim, FusedPandaPlant):
                 stack.enter_context(mock.patch.object(cls, "step", _signalling(cls.step, at)))
         yield
+
+
+def _nan_state(state, at: int):
+    """``state`` whose first joint position reads NaN at the plant's step number ``at``."""
+
+    def reading(self):
+        q, dq = state(self)
+        return ([float("nan")] + q[1:], dq) if self.n_steps == at else (q, dq)
+
+    return reading
 
 
 def _signalling(step, at: int):
