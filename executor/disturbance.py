@@ -70,6 +70,9 @@ class AccelerationObserver:
         self.dt, self.time_constant = float(dt), float(time_constant)
         self.delay_periods = int(delay_periods)
         self.d_max = [float(d) for d in d_max]
+        #: An estimator with a ``deficit`` (rad/s^2; :class:`executor.sensing.
+        #: DeficitKalmanFilter`) read instead of differencing the velocity; None: difference.
+        self.source = None
         self._beta = dt / (time_constant + dt)
         self.reset()
 
@@ -86,7 +89,14 @@ class AccelerationObserver:
         ``inertia`` is the model's mass matrix ``M(q)`` at this tick (kg m^2, symmetric), for
         the bound.
         """
-        if self._dq is not None and len(self._sent) == self._sent.maxlen:
+        if self.source is not None:
+            # The estimator's own deficit (it has the acting command in its model).
+            beta = self._beta
+            z = [zj + beta * (wj - zj) for zj, wj in zip(self.z, self.source.deficit,
+                                                         strict=True)]
+            self.z, bounded = _bounded(z, inertia, self.d_max)
+            self.n_bounded += bounded
+        elif self._dq is not None and len(self._sent) == self._sent.maxlen:
             inv_dt, beta = 1.0 / self.dt, self._beta
             z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
                  for zj, cj, vj, pj in zip(self.z, self._sent[0], dq, self._dq, strict=True)]
@@ -94,6 +104,11 @@ class AccelerationObserver:
             self.n_bounded += bounded
         self._dq = dq
         return self.z
+
+    def acting(self) -> list[float] | None:
+        """The sent acceleration (rad/s^2) that acted in the step just run (``D`` ticks before
+        the last one); None before ``D + 1`` commands."""
+        return self._sent[0] if len(self._sent) == self._sent.maxlen else None
 
     def sent(self, c: Sequence[float]) -> None:
         """Record the acceleration ``c = u + z`` (rad/s^2) whose torque was sent this tick."""

@@ -22,7 +22,7 @@ from executor.faults import Fault
 from executor.interrupt import interruptible
 from executor.loop import CHUNK_TICKS, ControlLoop, run_control_loop
 from executor.plan import Plan, SampledPlan
-from executor.plants import controller_model, make_plant
+from executor.plants import controller_deficit_step, controller_model, make_plant
 from executor.prepare import RunSetup, check_run_size, prepare_run
 from executor.runfolder import RunFolder, open_run_folder
 from executor.runlog import LOG_FILE, LogParts, RunLog, RunRecorder, write_json, write_log
@@ -160,7 +160,8 @@ def _run(plan: Plan, settings: ExecutorSettings, setup: RunSetup, recorder: RunR
     robot = setup.robot
     with make_plant(settings, robot) as plant:
         estimator = make_estimator(settings.measurement_noise_std, settings.estimator_accel_std,
-                                   settings.dt, np.random.default_rng(settings.seed), robot.nq)
+                                   settings.dt, np.random.default_rng(settings.seed), robot.nq,
+                                   controller_deficit_step(settings))
         controller = FusedDiffIKController(robot, ik_settings)
         shaper = CartesianShaper(setup.reference, setup.cartesian, settings.junction_fraction)
         parts = None if folder is None else LogParts(folder.path)

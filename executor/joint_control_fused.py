@@ -87,11 +87,18 @@ class FusedJointTorqueControl(JointTorqueControl):
             # The observer's update (AccelerationObserver.update) on its state, inline: a
             # method call here measured at 1-6 us of the loop's tick.
             history = observer._sent
-            if observer._dq is not None and len(history) == history.maxlen:
-                inv_dt, beta = 1.0 / observer.dt, observer._beta
-                z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
-                     for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
-                                               strict=False)]
+            source = observer.source
+            if source is not None or (observer._dq is not None
+                                      and len(history) == history.maxlen):
+                beta = observer._beta
+                if source is not None:
+                    z = [zj + beta * (wj - zj) for zj, wj in zip(observer.z, source.deficit,
+                                                                 strict=False)]
+                else:
+                    inv_dt = 1.0 / observer.dt
+                    z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
+                         for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
+                                                   strict=False)]
                 z_arr = _array(z)
                 # The bound on M(q) z from RNEA; the plain bound's max over the same ratios,
                 # in the same order, without a generator frame per element.

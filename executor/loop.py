@@ -40,6 +40,7 @@ import pinocchio as pin
 from controllers.diffik import DiffIKController
 from controllers.errors import ControllerError
 from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION, JointBrake
+from executor.deficit_sensing import DeficitSensing
 from executor.errors import ShapingError, SimulationError
 from executor.faults import CollisionGuard, Fault, Watchdog, as_fault
 from executor.interrupt import Interrupt
@@ -63,7 +64,7 @@ from executor.runlog import (
     LogParts,
     RunRecorder,
 )
-from executor.sensing import StateEstimator
+from executor.sensing import DeficitKalmanFilter, StateEstimator
 from executor.settings import ExecutorSettings
 from executor.shaping import CartesianShaper
 from executor.tcp_motion import tcp_motion
@@ -163,6 +164,11 @@ class ControlLoop:
         self.joints = JointTorqueControl(robot, settings.kp, settings.kd, dt,
                                          controller_friction(settings),
                                          controller_rate_limit(settings), observer, *margins)
+        # Under noise on the realistic plant the filter has the deficit and the friction law
+        # in its model (docs/design.md, "Executor: brake").
+        self._deficit, self._applied = None, None
+        if observer is not None and isinstance(estimator, DeficitKalmanFilter):
+            self._deficit = DeficitSensing(estimator, observer, robot.model, robot.data)
         # With an observer the braking box narrows by its compensation, down to BRAKE_FLOOR:
         # the brake checks that a stop that slow stays inside (docs/design.md, "Executor:
         # brake").
@@ -266,7 +272,8 @@ class ControlLoop:
     def step(self, state: TickState, tau: list[float]) -> list[float]:
         """One plant step; the torques that acted."""
         try:
-            return self.plant.step(tau)
+            self._applied = applied = self.plant.step(tau)
+            return applied
         except SimulationError as exc:
             self.fault = Fault("simulation_error", str(exc), state.i)
             self.recorder.final_dq = state.dq_true
@@ -296,7 +303,11 @@ class ControlLoop:
             self.recorder.n, self.recorder.final_dq = state.i, state.dq_true
             raise LoopEnded
         state.q_true, state.dq_true = q_true, dq_true
-        state.q, state.dq = self.estimator.observe(q_true, dq_true, self.joints.sent)
+        if self._deficit is None:
+            state.q, state.dq = self.estimator.observe(q_true, dq_true, self.joints.sent)
+        else:
+            state.q, state.dq = self._deficit.observe(q_true, dq_true, self._applied,
+                                                      self.joints.sent)
 
     def faults(self, state: TickState, target: tuple) -> None:
         """Stop the arm on what the new state shows: watchdog, contacts, a signal."""

@@ -31,6 +31,7 @@ import math
 import numpy as np
 
 from executor.errors import SettingsError
+from executor.sensing import deficit_transition
 
 #: Multiple ``k`` of the noise stds the acceleration and jerk boxes are narrowed by. Bounded
 #: above by the brake: the boxes must keep the planned stop's 0.8 of the limits
@@ -41,7 +42,7 @@ from executor.errors import SettingsError
 MARGIN_SIGMAS = 3.0
 
 
-def observer_noise_std(noise_std: float, gain: tuple[float, float], time_constant: float,
+def observer_noise_std(noise_std: float, gain: tuple[float, ...], time_constant: float,
                        dt: float) -> tuple[float, float]:
     """Stationary std of the observer's output on pure encoder noise (module docstring).
 
@@ -72,6 +73,8 @@ def observer_noise_std(noise_std: float, gain: tuple[float, float], time_constan
                             f"{noise_std}, {time_constant}, {dt}")
     if noise_std == 0:
         return 0.0, 0.0
+    if len(gain) == 3:
+        return _deficit_filter_noise_std(noise_std, gain, time_constant, dt)
     kq, kv = (float(g) for g in gain)
     beta = dt / (time_constant + dt)
     F = np.array([[1.0, dt], [0.0, 1.0]])
@@ -90,6 +93,29 @@ def observer_noise_std(noise_std: float, gain: tuple[float, float], time_constan
     d = A[2] - np.array([0.0, 0.0, 1.0])
     rate_var = d @ S @ d + (noise_std * b[2]) ** 2
     return math.sqrt(S[2, 2]), math.sqrt(rate_var)
+
+
+def _deficit_filter_noise_std(noise_std: float, gain: tuple[float, float, float],
+                              time_constant: float, dt: float) -> tuple[float, float]:
+    """:func:`observer_noise_std` for :class:`executor.sensing.DeficitKalmanFilter`, whose
+    deficit the observer low-passes: on ``s = [e_q, e_dq, e_w, z]`` (errors after the update),
+    ``e_k = (I - K H) F e_{k-1} + K n_k`` and ``z_k = (1 - beta) z_{k-1} + beta e_w,k``."""
+    K = np.array([float(g) for g in gain])
+    beta = dt / (time_constant + dt)
+    F = deficit_transition(dt)
+    H = np.array([1.0, 0.0, 0.0])
+    E = (np.eye(3) - np.outer(K, H)) @ F
+    A = np.zeros((4, 4))
+    A[:3, :3] = E
+    A[3, :3] = beta * E[2]
+    A[3, 3] = 1.0 - beta
+    b = np.append(K, beta * K[2])
+    if np.max(np.abs(np.linalg.eigvals(A))) >= 1.0:
+        raise SettingsError(f"the filter's gains {gain} leave its error dynamics unstable")
+    S = _stationary_covariance(A, noise_std**2 * np.outer(b, b))
+    d = A[3] - np.array([0.0, 0.0, 0.0, 1.0])
+    rate_var = d @ S @ d + (noise_std * b[3]) ** 2
+    return math.sqrt(S[3, 3]), math.sqrt(rate_var)
 
 
 def _stationary_covariance(A: np.ndarray, Q: np.ndarray) -> np.ndarray:

@@ -30,6 +30,7 @@ from executor.plant_friction import GazFriction
 from executor.plant_fused import FusedPandaPlant
 from executor.plant_inertials import SCALED_LINKS, load_payload, plant_urdf
 from executor.plant_panda import DELAY_PERIODS, TAU_RATE_MAX, PandaPlant
+from executor.sensing import DEFICIT_STEP_STD
 from executor.sim import PandaSim
 
 if TYPE_CHECKING:
@@ -125,6 +126,14 @@ def controller_observer(settings: ExecutorSettings, robot: PandaModel, dt: float
                                 delay_periods=DELAY_PERIODS)
 
 
+def controller_deficit_step(settings: ExecutorSettings) -> float | None:
+    """The deficit's change per tick the state estimator models (rad/s^2): where the controller
+    has an observer (:func:`controller_observer`), the filter carries the deficit as a state
+    (:class:`executor.sensing.DeficitKalmanFilter`, docs/design.md, "Executor: brake");
+    None elsewhere."""
+    return DEFICIT_STEP_STD if settings.plant == "panda" else None
+
+
 def controller_model(settings: ExecutorSettings, robot: PandaModel | None = None) -> PandaModel:
     """The controller's model for a run: ``robot`` (default example-robot-data's Panda), or,
     when the payload is known to the controller, that URDF with the payload link added (its
@@ -136,6 +145,7 @@ def controller_model(settings: ExecutorSettings, robot: PandaModel | None = None
     return PandaModel(plant_urdf(source, inertials={}, payload=payload))
 
 
-__all__ = ["MISMATCH_STREAM", "PLANTS", "PLANT_GAINS", "controller_friction", "controller_model",
+__all__ = ["MISMATCH_STREAM", "PLANTS", "PLANT_GAINS", "controller_deficit_step",
+           "controller_friction", "controller_model",
            "controller_observer", "controller_rate_limit", "make_plant",
            "mismatch_factors", "panda_plant"]

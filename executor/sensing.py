@@ -165,13 +165,146 @@ class EncoderKalmanFilter(StateEstimator):
         return q_est, dq_est
 
 
+def deficit_kalman_gain(noise_std: float, accel_std: float, deficit_step_std: float,
+                        dt: float) -> tuple[float, float, float]:
+    """Steady-state gain ``(k_q, k_dq, k_w)`` of :class:`DeficitKalmanFilter`.
+
+    The state ``[q, dq, w]`` with ``w`` the acceleration deficit (rad/s^2), a random walk of
+    ``deficit_step_std`` per tick: ``F = [[1, dt, -dt^2], [0, 1, -dt], [0, 0, 1]]``, the input
+    ``B = [dt^2, dt, 0]`` driven by the acting command and ``accel_std`` of unknown acceleration
+    beyond ``w``. Gains on the innovation (1, 1/s, 1/s^2), applied to the predicted state.
+    """
+    if not (noise_std > 0 and accel_std > 0 and deficit_step_std > 0 and dt > 0):
+        raise SettingsError(f"the estimator needs noise_std, accel_std, deficit_step_std and "
+                            f"dt > 0, got {noise_std}, {accel_std}, {deficit_step_std}, {dt}")
+    F = deficit_transition(dt)
+    B = np.array([[dt * dt], [dt], [0.0]])
+    H = np.array([[1.0, 0.0, 0.0]])
+    Q = accel_std**2 * (B @ B.T) + np.diag([0.0, 0.0, deficit_step_std**2])
+    R = np.array([[noise_std**2]])
+    P = scipy.linalg.solve_discrete_are(F.T, H.T, Q, R)
+    K = P @ H.T / (H @ P @ H.T + R)
+    return float(K[0, 0]), float(K[1, 0]), float(K[2, 0])
+
+
+def deficit_gain_schedule(noise_std: float, accel_std: float, deficit_step_std: float,
+                          dt: float, tol: float = 1e-3) -> list[tuple[float, float, float]]:
+    """The gains of :class:`DeficitKalmanFilter` tick by tick after a reset, until they are
+    within ``tol`` (relative, every component) of the steady ones of
+    :func:`deficit_kalman_gain`.
+
+    The start is the first reading of an arm at rest: position error covariance
+    ``noise_std^2``, velocity known (0), deficit at its steady-state variance. With the steady
+    gain from the start, the first reading's error (one ``noise_std``) leaks into the velocity
+    at the filter's slow bandwidth (0.14 rad/s at 3 mrad, measured, docs/design.md).
+    """
+    F = deficit_transition(dt)
+    B = np.array([[dt * dt], [dt], [0.0]])
+    H = np.array([[1.0, 0.0, 0.0]])
+    Q = accel_std**2 * (B @ B.T) + np.diag([0.0, 0.0, deficit_step_std**2])
+    R = noise_std**2
+    steady = np.array(deficit_kalman_gain(noise_std, accel_std, deficit_step_std, dt))
+    P_pred = scipy.linalg.solve_discrete_are(F.T, H.T, Q, np.array([[R]]))
+    w_var = float(((np.eye(3) - np.outer(steady, H)) @ P_pred)[2, 2])
+    P = np.diag([R, 0.0, w_var])
+    gains = []
+    for _ in range(100000):
+        P_pred = F @ P @ F.T + Q
+        K = P_pred[:, 0] / (P_pred[0, 0] + R)
+        P = P_pred - np.outer(K, P_pred[0])
+        P = 0.5 * (P + P.T)
+        if np.all(np.abs(K - steady) <= tol * np.abs(steady)):
+            break
+        gains.append((float(K[0]), float(K[1]), float(K[2])))
+    return gains
+
+
+def deficit_transition(dt: float) -> np.ndarray:
+    """``F`` of :func:`deficit_kalman_gain` on ``[q, dq, w]`` (the deficit slows the arm)."""
+    return np.array([[1.0, dt, -dt * dt], [0.0, 1.0, -dt], [0.0, 0.0, 1.0]])
+
+
+class DeficitKalmanFilter(EncoderKalmanFilter):
+    """:class:`EncoderKalmanFilter` with the acceleration deficit as a third state per joint.
+
+    For a plant with a disturbance observer (the realistic one): the filter predicts with the
+    command that acted in the step (``u`` of :meth:`observe`: the sent ``u + z`` of the tick
+    the interface's delay acted) less its own deficit ``w``, so that a deficit the arm meets
+    (friction) does not bias the velocity, and :attr:`deficit` is the deficit read at the
+    filter's own gain (the observer low-passes it instead of differencing the velocity;
+    docs/design.md, "Executor: brake", "The noisy brake").
+
+    Parameters
+    ----------
+    noise_std, accel_std, dt, rng, n_joints
+        As :class:`EncoderKalmanFilter`.
+    deficit_step_std : float
+        Std of the deficit's change per tick (rad/s^2), > 0.
+
+    Attributes
+    ----------
+    gain : tuple of float
+        ``(k_q, k_dq, k_w)`` from :func:`deficit_kalman_gain`.
+    deficit : list of float
+        The estimated deficit (rad/s^2).
+    """
+
+    def __init__(self, noise_std: float, accel_std: float, dt: float,
+                 rng: np.random.Generator, n_joints: int = 7,
+                 deficit_step_std: float = 0.05) -> None:
+        super().__init__(noise_std, accel_std, dt, rng, n_joints)
+        self.gain = deficit_kalman_gain(noise_std, accel_std, deficit_step_std, dt)
+        self._schedule = deficit_gain_schedule(noise_std, accel_std, deficit_step_std, dt)
+        self.deficit = [0.0] * self.n
+        self._tick = 0
+
+    def reset(self, q: Sequence[float], dq: Sequence[float]) -> tuple[list[float], list[float]]:
+        """Start from the first reading at rest: the gains then follow the filter's covariance
+        from that start (:func:`deficit_gain_schedule`) until they reach the steady ones."""
+        self.deficit = [0.0] * self.n
+        self._tick = 0
+        return super().reset(q, dq)
+
+    def observe(self, q: Sequence[float], dq: Sequence[float], u: Sequence[float]
+                ) -> tuple[list[float], list[float]]:
+        y = self._read(q)
+        dt = self.dt
+        tick, schedule = self._tick, self._schedule
+        if tick < len(schedule):
+            kq, kv, kw = schedule[tick]
+            self._tick = tick + 1
+        else:
+            kq, kv, kw = self.gain
+        q_est, dq_est, w_est = [], [], []
+        for qj, vj, wj, uj, yj in zip(self._q, self._dq, self.deficit, u, y, strict=True):
+            v_pred = vj + (uj - wj) * dt
+            q_pred = qj + v_pred * dt
+            r = yj - q_pred
+            q_est.append(q_pred + kq * r)
+            dq_est.append(v_pred + kv * r)
+            w_est.append(wj + kw * r)
+        self._q, self._dq, self.deficit = q_est, dq_est, w_est
+        return q_est, dq_est
+
+
+#: The deficit's change per tick the realistic plant's filter models (rad/s^2): docs/design.md,
+#: "Executor: brake", "The noisy brake".
+DEFICIT_STEP_STD = 0.05
+
+
 def make_estimator(noise_std: float, accel_std: float, dt: float,
-                   rng: np.random.Generator, n_joints: int = 7) -> StateEstimator:
-    """:class:`IdealSensing` for ``noise_std == 0``, else :class:`EncoderKalmanFilter`."""
+                   rng: np.random.Generator, n_joints: int = 7,
+                   deficit_step_std: float | None = None) -> StateEstimator:
+    """:class:`IdealSensing` for ``noise_std == 0``, else :class:`EncoderKalmanFilter`, or
+    :class:`DeficitKalmanFilter` with a ``deficit_step_std`` (rad/s^2 per tick)."""
     if noise_std == 0:
         return IdealSensing()
+    if deficit_step_std is not None:
+        return DeficitKalmanFilter(noise_std, accel_std, dt, rng, n_joints, deficit_step_std)
     return EncoderKalmanFilter(noise_std, accel_std, dt, rng, n_joints)
 
 
-__all__ = ["EncoderKalmanFilter", "IdealSensing", "StateEstimator", "kalman_gain",
+__all__ = ["DEFICIT_STEP_STD", "DeficitKalmanFilter", "EncoderKalmanFilter", "IdealSensing",
+           "StateEstimator", "deficit_gain_schedule", "deficit_kalman_gain",
+           "deficit_transition", "kalman_gain",
            "make_estimator"]

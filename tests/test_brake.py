@@ -9,11 +9,18 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION, JointBrake
+from executor.deficit_sensing import DeficitSensing
 from executor.faults import Watchdog
 from executor.joint_control import JointTorqueControl
 from executor.noise_margin import noise_margins
-from executor.plants import PLANT_GAINS, controller_observer, controller_rate_limit, panda_plant
-from executor.sensing import make_estimator
+from executor.plants import (
+    PLANT_GAINS,
+    controller_deficit_step,
+    controller_observer,
+    controller_rate_limit,
+    panda_plant,
+)
+from executor.sensing import DeficitKalmanFilter, make_estimator
 from executor.settings import ExecutorSettings
 from executor.sim import PandaSim
 
@@ -231,12 +238,22 @@ def _panda_stop(robot, j, upper, speed, gap, noise, seed, rest):
     if not lim.q_min[j] < q0[j] < lim.q_max[j]:
         return None
     estimator = make_estimator(noise, settings.estimator_accel_std, DT,
-                               np.random.default_rng(seed))
+                               np.random.default_rng(seed), 7,
+                               controller_deficit_step(settings))
     observer = controller_observer(settings, robot, DT)
     margins = noise_margins(noise, getattr(estimator, "gain", None), observer.time_constant,
                             DT)
     control = JointTorqueControl(robot, kp, kd, DT, None, controller_rate_limit(settings),
                                  observer, *margins)
+    # As the loop senses: under noise the deficit filter with the friction law in its model.
+    sensing = (DeficitSensing(estimator, observer, robot.model, robot.data)
+               if isinstance(estimator, DeficitKalmanFilter) else None)
+    applied = None
+
+    def observe(q_true, dq_true):
+        if sensing is None:
+            return estimator.observe(q_true, dq_true, control.sent)
+        return sensing.observe(q_true, dq_true, applied, control.sent)
     brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, DT, BRAKE_FLOOR)
     with panda_plant(settings, robot) as plant:
         plant.reset(q0.tolist())
@@ -251,10 +268,10 @@ def _panda_stop(robot, j, upper, speed, gap, noise, seed, rest):
             dq_next[j] = ref_v[min(k + 1, len(ref_v) - 1)]
             _, _, tau, _ = control.command(q, dq, q_ref.tolist(), dq_ref.tolist(),
                                            dq_next.tolist())
-            plant.step(tau)
+            applied = plant.step(tau)
             q_ref = q_ref + dq_next * DT
             q_true, dq_true = plant.state()
-            q, dq = estimator.observe(q_true, dq_true, control.sent)
+            q, dq = observe(q_true, dq_true)
             qs.append(q_true)
             dqs.append(dq_true)
         first = len(dqs) + 1       # the step after the brake's first command (one period late)
@@ -264,9 +281,9 @@ def _panda_stop(robot, j, upper, speed, gap, noise, seed, rest):
         for _ in range(int(brake.duration / DT) + 150):
             q_ref_b, dq_ref_b, dq_next_b = brake.step()
             _, _, tau, _ = control.command(q, dq, q_ref_b, dq_ref_b, dq_next_b)
-            plant.step(tau)
+            applied = plant.step(tau)
             q_true, dq_true = plant.state()
-            q, dq = estimator.observe(q_true, dq_true, control.sent)
+            q, dq = observe(q_true, dq_true)
             qs.append(q_true)
             dqs.append(dq_true)
     return np.array(qs), np.array(dqs), first, start_speed
@@ -314,28 +331,50 @@ def test_brake_on_the_realistic_plant_from_states_near_every_limit(robot, data):
     _assert_panda_stop_within_limits(robot, _draw_panda_stop(robot, data, 0.0))
 
 
+@settings(max_examples=12, deadline=None, derandomize=True, database=None)
+@given(data=st.data())
+def test_brake_on_the_realistic_plant_under_noise_from_states_near_every_limit(robot, data):
+    """The stops of the test above with 0.5 or 1 mrad of encoder noise (the deficit filter,
+    its margins and the observer reading its deficit): the plant's positions, velocities,
+    accelerations and jerks stay within the limits. At 3 mrad a draw still exceeds the wrist's
+    jerk limit (the next test)."""
+    noise = data.draw(st.sampled_from([5e-4, 1e-3]))
+    _assert_panda_stop_within_limits(robot, _draw_panda_stop(robot, data, noise))
+
+
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="open: with encoder noise the observer reads the deficit through the "
-                          "Kalman filter's velocity, which lags the friction (docs/design.md, "
-                          "'Executor: brake')")
+                   reason="open: at 3 mrad the friction's flip at rest on the wrist is not "
+                          "reserved in the braking jerk box (docs/design.md, 'Executor: "
+                          "brake', 'The noisy brake')")
+def test_brake_on_the_realistic_plant_at_three_milliradians_on_the_wrist(robot):
+    """Joint 6 braked toward its upper limit from 0.41 of its speed limit, 0.33 rad beyond
+    where the watchdog lets it through, 3e-3 rad of noise: the draw Hypothesis found with 3
+    mrad in the test above, measured 1.041 x the jerk limit on joint 7. A strict xfail: it
+    fails the day the brake keeps the limit here."""
+    rest = np.array([0.32996205105323606, 0.4129079478607515, 0.32996205105323606,
+                     0.7047566223129502, 0.32996205105323606, 0.70337, 0.70337])
+    out = _panda_stop(robot, 5, True, 0.4129079478607515 * robot.limits.v_max[5],
+                      0.32996205105323606, 3e-3, 87, rest)
+    _assert_panda_stop_within_limits(robot, out)
+
+
 def test_brake_on_the_realistic_plant_with_a_milliradian_of_noise(robot):
     """Joint 2 braked toward its lower limit from 0.79 of its speed limit, placed where the
     watchdog just lets it through, 1e-3 rad of encoder noise (a stop at the full limits): a
-    draw of the test above with noise, measured 1.038 x the jerk limit on joint 6 at the
-    stop's fourth tick. A strict xfail: it fails the day the brake keeps the limit here."""
+    draw of the test above with noise, which exceeded the jerk limit on joint 6 (1.038 x at
+    the stop's fourth tick) while the filter's velocity lagged the friction; within the limits
+    since the filter has the deficit and the friction law in its model (docs/design.md,
+    "Executor: brake", "The noisy brake")."""
     rest = np.array([0.56489, 0.5, 0.525225, 0.737732, 0.469190, 0.579024, 1.0 / 3.0])
     out = _panda_stop(robot, 1, False, 0.7904855 * robot.limits.v_max[1], 0.0, 1e-3, 14, rest)
     _assert_panda_stop_within_limits(robot, out)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="open: at 3 mrad of encoder noise the wrist's executed jerk exceeds "
-                          "its limit by up to 10 % (docs/design.md, 'Executor: brake')")
 def test_brake_on_the_realistic_plant_at_three_milliradians(robot):
-    """Joint 7 driven toward its lower limit (asked 1.76 rad/s, reached 0.28 under the
-    narrowed boxes), 3e-3 rad of noise: measured 1.096 x the jerk limit on joint 7 (the
-    observer's residual as the velocity falls through the friction's steep part). A strict
-    xfail: it fails the day the brake keeps the limit here."""
+    """Joint 7 driven toward its lower limit (asked 1.76 rad/s), 3e-3 rad of noise: it
+    exceeded the jerk limit on joint 7 (1.096 x, the observer's residual as the velocity fell
+    through the friction's steep part) with the filter of the sent command alone; within the
+    limits with the deficit filter (docs/design.md, "Executor: brake", "The noisy brake")."""
     lim = robot.limits
     rest = np.array([0.385, 0.437, 0.765, 0.321, 0.793, 0.655, 0.416])
     out = _panda_stop(robot, 6, False, 0.6743 * lim.v_max[6], 0.2086, 3e-3, 86, rest)

@@ -7,11 +7,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import executor.execution as execution_module
 import executor.loop as loop_module
+from executor.disturbance import OBSERVER_TIME_CONSTANT_S
 from executor.errors import SettingsError
 from executor.execution import execute
 from executor.joint_control import JointTorqueControl
+from executor.noise_margin import noise_margins
 from executor.plan import Plan, circle_plan, load_plan
+from executor.sensing import DEFICIT_STEP_STD, deficit_kalman_gain
 from executor.settings import ExecutorSettings
 from executor.status import FAULTS
 from tests.executor_helpers import CIRCLE, ROOT, STOP_RATIOS, TABLE_TOUCH, short_plan
@@ -47,9 +51,13 @@ def test_noisy_runs_on_the_panda_plant_stay_within_every_limit(robot, name, sigm
     s = result.summary
     _assert_within_limits(s)
     assert s["status"] == "ok", s["message"]
-    # The commands stayed within the narrowed box (kept limits less the margin).
+    # The commands stayed within the narrowed box (kept limits less the margin of the
+    # deficit filter the realistic plant's sensing uses under noise).
+    gain = deficit_kalman_gain(sigma, PANDA.estimator_accel_std, DEFICIT_STEP_STD, PANDA.dt)
+    margin = noise_margins(sigma, gain, OBSERVER_TIME_CONSTANT_S, PANDA.dt)[0]
+    assert margin > 0.0
     ddq_cmd = np.abs(result.log["ddq_cmd"])
-    assert np.all(ddq_cmd <= 0.98 * robot.limits.a_max - 0.5)
+    assert np.all(ddq_cmd <= 0.98 * robot.limits.a_max - margin + 1e-12)
 
 
 @pytest.mark.parametrize("max_error", [3e-5, 5e-5])
@@ -86,10 +94,14 @@ def test_noise_free_panda_runs_are_the_controller_without_margins(robot, monkeyp
             assert np.array_equal(array, second.log.arrays[name], equal_nan=True), name
 
 
-def test_an_estimator_too_loose_for_the_margins_is_a_typed_error(robot):
-    """An unknown acceleration of 50 rad/s^2 makes the filter fast and the observer's noise
-    (9.7 rad/s^2 at k std) larger than joint 2's box: refused before anything runs."""
-    settings = ExecutorSettings(**{**PANDA.as_dict(), "measurement_noise_std": 1e-4,
-                                   "estimator_accel_std": 50.0})
+def test_an_estimator_too_loose_for_the_margins_is_a_typed_error(robot, monkeypatch):
+    """A deficit filter modelling 50 rad/s^2 of deficit change per tick is fast and the
+    observer's noise (8.7 rad/s^2 at k std) larger than joint 2's box: refused before anything
+    runs. (The filter's unknown acceleration no longer can: a larger one makes the deficit
+    state, and the observer, quieter.)"""
+    settings = ExecutorSettings(**{**PANDA.as_dict(), "measurement_noise_std": 1e-4})
+    gain = deficit_kalman_gain(1e-4, settings.estimator_accel_std, 50.0, settings.dt)
+    assert noise_margins(1e-4, gain, OBSERVER_TIME_CONSTANT_S, settings.dt)[0] > 7.35
+    monkeypatch.setattr(execution_module, "controller_deficit_step", lambda _: 50.0)
     with pytest.raises(SettingsError, match="margins"):
         execute(short_plan(), settings, robot=robot)
