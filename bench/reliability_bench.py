@@ -151,8 +151,7 @@ def injected(kind: str, rng: np.random.Generator):
     at = int(rng.integers(300, 1200))
     with contextlib.ExitStack() as stack:
         if kind == "nan_state":
-            # Every plant's own state: the realistic plants read PyBullet themselves
-            # (patching PandaSim's alone never turned the panda plant's state NaN).
+            # Every plant's own state: the realistic plants read PyBullet themselves.
             for cls in (PandaSim, PandaPlant, FusedPandaPlant):
                 stack.enter_context(mock.patch.object(cls, "state", _nan_state(cls.state, at)))
         elif kind == "qp_failure":

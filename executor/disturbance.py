@@ -23,6 +23,10 @@ a factor ``r`` (plant over model), ``z`` feeds back with gain ``1 - 1/r``, stabl
 ``d_max`` (N m), ``z`` is scaled back whole (its direction kept) until none does. It is the
 anti-windup for a deficit that is not a disturbance to cancel, e.g. a contact: the deficit of a
 blocked joint would grow without end (``c`` contains ``z``).
+
+With a ``source`` (the realistic plant under encoder noise, :mod:`executor.deficit_sensing`)
+``w_k`` is that estimator's deficit relative to the acting command instead of the difference
+of the velocity (docs/design.md, "Executor: brake", "The noisy brake").
 """
 
 from __future__ import annotations
