@@ -17,6 +17,8 @@ Riccati equation (scipy); each tick predicts with ``u`` and corrects with the in
 against noise and still have no lag on the commanded motion.
 
 With ``sigma = 0`` the sensing is ideal: the controller sees the simulator's joint state.
+On the realistic plant under noise the filter also carries the acceleration deficit
+(:class:`DeficitKalmanFilter`, docs/design.md, "Executor: brake", "The noisy brake").
 """
 
 from __future__ import annotations
@@ -227,12 +229,13 @@ def deficit_transition(dt: float) -> np.ndarray:
 class DeficitKalmanFilter(EncoderKalmanFilter):
     """:class:`EncoderKalmanFilter` with the acceleration deficit as a third state per joint.
 
-    For a plant with a disturbance observer (the realistic one): the filter predicts with the
-    command that acted in the step (``u`` of :meth:`observe`: the sent ``u + z`` of the tick
-    the interface's delay acted) less its own deficit ``w``, so that a deficit the arm meets
-    (friction) does not bias the velocity, and :attr:`deficit` is the deficit read at the
-    filter's own gain (the observer low-passes it instead of differencing the velocity;
-    docs/design.md, "Executor: brake", "The noisy brake").
+    For a plant with a disturbance observer (the realistic one): the filter predicts each step
+    with the acceleration ``u`` of :meth:`observe` less its own deficit ``w``, ``u`` being what
+    the model expects of the step (:class:`executor.deficit_sensing.DeficitSensing`: the
+    forward dynamics of the torque that acted less the friction law), so that a deficit the
+    arm meets does not bias the velocity; :attr:`deficit` is ``w`` (docs/design.md,
+    "Executor: brake", "The noisy brake"). After :meth:`reset` the gains follow the covariance
+    from the first reading (:func:`deficit_gain_schedule`), then stay at :attr:`gain`.
 
     Parameters
     ----------
