@@ -74,12 +74,10 @@ class BrakingBoxes:
         (its low-pass step, computed the same way). Whether any was cut; the bounds on ``u``
         are also intersected into ``lo``, ``hi`` (replacing them where they would not meet)."""
         obs = self.observer
-        history = obs._sent
-        if obs._dq is None or len(history) < history.maxlen:
+        w_now = obs.measured_deficit(dq)
+        if w_now is None:
             return False
-        inv_dt, beta = 1.0 / self.dt, obs._beta
-        w_now = [cj - (vj - pj) * inv_dt for cj, vj, pj in zip(history[0], dq, obs._dq,
-                                                               strict=True)]
+        beta = obs.smoothing
         w_last = self._deficit if self._deficit is not None else w_now
         self._deficit = w_now
         cut = False

@@ -100,14 +100,29 @@ class AccelerationObserver:
                                                          strict=True)]
             self.z, bounded = _bounded(z, inertia, self.d_max)
             self.n_bounded += bounded
-        elif self._dq is not None and len(self._sent) == self._sent.maxlen:
-            inv_dt, beta = 1.0 / self.dt, self._beta
-            z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
-                 for zj, cj, vj, pj in zip(self.z, self._sent[0], dq, self._dq, strict=True)]
+        elif (w := self.measured_deficit(dq)) is not None:
+            beta = self._beta
+            z = [zj + beta * (wj - zj) for zj, wj in zip(self.z, w, strict=True)]
             self.z, bounded = _bounded(z, inertia, self.d_max)
             self.n_bounded += bounded
         self._dq = dq
         return self.z
+
+    @property
+    def smoothing(self) -> float:
+        """The low-pass step ``beta = dt / (T + dt)`` of :meth:`update` (1)."""
+        return self._beta
+
+    def measured_deficit(self, dq: Sequence[float]) -> list[float] | None:
+        """``w_k = c_{k-D} - (dq_k - dq_{k-1}) / dt`` (rad/s^2): the acceleration the arm fell
+        short of in the step just measured, at the velocity ``dq`` (rad/s) read now and the
+        one :meth:`update` read last; None before a velocity and ``D + 1`` commands."""
+        acting = self.acting()
+        if self._dq is None or acting is None:
+            return None
+        inv_dt = 1.0 / self.dt
+        return [cj - (vj - pj) * inv_dt for cj, vj, pj in zip(acting, dq, self._dq,
+                                                               strict=True)]
 
     def acting(self) -> list[float] | None:
         """The sent acceleration (rad/s^2) that acted in the step just run (``D`` ticks before
