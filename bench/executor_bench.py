@@ -229,7 +229,9 @@ def tick_split(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
         return plant
 
     execution_module.make_plant = timed_plant
-    execution_module.FusedDiffIKController = _timed(FusedDiffIKController, "step", bucket, "qp")
+    # The loop calls the controller's command (its step only through it).
+    execution_module.FusedDiffIKController = _timed(FusedDiffIKController, "command", bucket,
+                                                    "qp")
     execution_module.CartesianShaper = _timed(CartesianShaper, "advance", bucket, "ruckig")
     joints = _timed(saved[3], "command", bucket, "joints")
     update = AccelerationObserver.update

@@ -11,6 +11,7 @@ exact solver-free shortcut, is :class:`controllers.diffik_fused.FusedDiffIKContr
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -184,6 +185,32 @@ class DiffIKController:
         dq = solve_problem(problem, self.settings.solver, self._warm,
                            self.settings.solver_tolerance, self._options)
         return self._result(kin.q, dq, t0)
+
+    def command(self, q: Sequence[float], target_position: Sequence[float],
+                target_velocity: Sequence[float] | None = None,
+                target_rotation: np.ndarray | None = None,
+                target_angular_velocity: Sequence[float] | None = None
+                ) -> tuple[list[float], list[float], float]:
+        """:meth:`step` on lists of floats, for the control loop (which works on lists).
+
+        Same parameters as :meth:`step` (``q`` seven floats, the target's position and
+        velocities three each; the rotation an array), same errors.
+
+        Returns
+        -------
+        q_next : list of float
+            ``q + dq dt`` (rad).
+        dq : list of float
+            The velocity command (rad/s).
+        solve_time_us : float
+            As :attr:`IKResult.solve_time_us` (µs).
+        """
+        res = self.step(np.array(q, dtype=float), np.array(target_position, dtype=float),
+                        None if target_velocity is None else np.array(target_velocity, float),
+                        target_rotation,
+                        None if target_angular_velocity is None
+                        else np.array(target_angular_velocity, float))
+        return res.q_next.tolist(), res.dq.tolist(), res.solve_time_us
 
     def _set_targets(self, q: np.ndarray, target_position: np.ndarray,
                      target_velocity: np.ndarray | None, target_rotation: np.ndarray | None,

@@ -18,11 +18,14 @@ identical solutions).
 
 from __future__ import annotations
 
+import math
 import operator
 import time
+from collections.abc import Sequence
 
 import numpy as np
 import qpsolvers
+import scipy.linalg.lapack
 
 from controllers.diffik import DiffIKController
 from controllers.kinematics import Kinematics
@@ -31,6 +34,12 @@ from controllers.qp import build_qp, resolve_empty_bounds
 from controllers.result import IKResult
 from controllers.settings import IKSettings
 from controllers.solvers import solve_problem, unconstrained_solution
+from controllers.validation import as_rotation_matrix
+
+_array = np.array
+_dposv = scipy.linalg.lapack.dposv
+_isfinite = math.isfinite
+_perf_counter = time.perf_counter
 
 
 class FusedDiffIKController(DiffIKController):
@@ -67,6 +76,9 @@ class FusedDiffIKController(DiffIKController):
         # after a solve of the default QP, false after reset(q, dq) with an arbitrary dq.
         self._previous_in_box = self._solution_in_box = False
         self._shortcut = self.settings.unconstrained_shortcut
+        self._previous = [0.0] * n  # the previous command as floats (command's bounds)
+        # command's path needs the shortcut and no rows (checked once: the row list is fixed).
+        self._lean_ready = self._shortcut and not self.row_limits
         self.n_shortcut = 0
 
     @property
@@ -108,8 +120,86 @@ class FusedDiffIKController(DiffIKController):
         self._previous_in_box = fused and self._solution_in_box
         return self._result(kin.q, dq, t0)
 
+    def command(self, q: Sequence[float], target_position: Sequence[float],
+                target_velocity: Sequence[float] | None = None,
+                target_rotation: np.ndarray | None = None,
+                target_angular_velocity: Sequence[float] | None = None
+                ) -> tuple[list[float], list[float], float]:
+        """:meth:`DiffIKController.command`: :meth:`step` on lists, bit for bit.
+
+        The loop's tick when the shortcut applies, on the lists it holds: the inputs are
+        checked by one finite sum (not converted to arrays), the objective is the one
+        :meth:`assemble` writes, with the posture gradient and ``c`` on floats (the same
+        operations), and the velocity and acceleration bounds and the test of the
+        unconstrained minimizer against them run on floats; only ``q`` becomes an array (for
+        Pinocchio) and ``c`` (for LAPACK). Anything else (edited tasks or limits, rows, a
+        joint near its position limit, bounds that may cross, a minimizer outside them, bad
+        input) goes through :meth:`step`, which recomputes the period from scratch.
+        """
+        t0 = _perf_counter()
+        dt = self.settings.dt
+        if dt != self._bounds_dt:
+            self._prepare_bounds(dt)
+        v, w = target_velocity, target_angular_velocity
+        if not (self._lean_ready and len(q) == len(self._bound_lists[0])
+                and len(target_position) == 3 and (v is None or len(v) == 3)
+                and (w is None or len(w) == 3) and self._hold_rotation is not None
+                and _isfinite(sum(q) + sum(target_position) + (0.0 if v is None else sum(v))
+                              + (0.0 if w is None else sum(w)))
+                and self.uses_fast_path
+                and not self._fused_limits[0].active_at(q, dt)):
+            return super().command(q, target_position, v, target_rotation, w)
+        step, v_max, v_min = self._bound_lists
+        previous = self._previous
+        if not self._previous_in_box and any(
+                max(p - s, lo) > min(p + s, hi)
+                for p, s, hi, lo in zip(previous, step, v_max, v_min, strict=False)):
+            return super().command(q, target_position, v, target_rotation, w)
+        R_ref = (self._hold_rotation if target_rotation is None
+                 else as_rotation_matrix(target_rotation, "target_rotation"))
+        q_arr = _array(q)
+        kin = self.robot.compute_kinematics(q_arr, self._kin)
+        ws, posture = self.workspace, self.posture_task
+        xi = self.frame_task.twist_to(kin, target_position, R_ref, v, w)
+        self.frame_task.normal_equations(kin, ws.H, self._g, xi)
+        mu = posture.weight + self.damping_task.update(kin.jacobian)
+        if mu != self._mu:
+            np.multiply(self._eye, mu, out=self._mu_eye)
+            self._mu = mu
+        np.add(ws.H, self._mu_eye, out=ws.H)
+        # PostureTask.gradient, then c = gradient - g, element by element.
+        gw = posture.gain * posture.weight
+        ws.c[:] = [(qj - tj) * gw - gj
+                   for qj, tj, gj in zip(q, posture.target.tolist(), self._g.tolist(),
+                                         strict=False)]
+        # unconstrained_solution, with the bounds of assemble on floats: ub = min(v_prev +
+        # a dt, v_max), lb = max(v_prev - a dt, -v_max).
+        dq = None
+        if mu > 0:  # H positive definite, as step's shortcut requires
+            _, x, info = _dposv(ws.H.T, ws.c)
+        if mu > 0 and info == 0:
+            np.negative(x, out=x)
+            dq = x.tolist()
+            if not (_isfinite(sum(dq)) and all(
+                    max(p - s, lo) <= xj <= min(p + s, hi)
+                    for xj, p, s, hi, lo in zip(dq, previous, step, v_max, v_min,
+                                                strict=False))):
+                dq = None
+        if dq is None:
+            return super().command(q, target_position, v, target_rotation, w)
+        self.n_shortcut += 1
+        self._previous_in_box = self._solution_in_box
+        self.n_steps += 1
+        self._dq_prev2[...] = x
+        self._previous = dq
+        if self._use_warm_start:
+            self._warm = self._dq_prev
+        q_next = [xj * dt + qj for xj, qj in zip(dq, q, strict=False)]
+        return q_next, dq, 1e6 * (_perf_counter() - t0)
+
     def _remember(self, dq: np.ndarray) -> None:
         self._dq_prev2[...] = dq
+        self._previous = self._dq_prev2[0].tolist()
 
     def _prepare_bounds(self, dt: float) -> None:
         _, velocity, acceleration = self._fused_limits
@@ -123,6 +213,8 @@ class FusedDiffIKController(DiffIKController):
         # the solver's primal tolerance; if that is well below a_max dt, the next period's
         # velocity and acceleration bounds cannot cross.
         self._solution_in_box = float(step.min()) > 10.0 * self.settings.solver_tolerance
+        # The same bounds on floats, for command.
+        self._bound_lists = (step.tolist(), velocity.v_max.tolist(), velocity.v_min.tolist())
         self._previous_in_box = False
         self._bounds_dt = dt
 

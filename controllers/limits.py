@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import abc
 import operator
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -182,10 +183,13 @@ class ConfigurationLimit(BoundLimit):
 
     def active(self, q: np.ndarray, dt: float) -> bool:
         """Whether some joint is close enough to a limit for its bound to be below ``v_cap``."""
+        return self.active_at(q.tolist(), dt)
+
+    def active_at(self, qs: Sequence[float], dt: float) -> bool:
+        """:meth:`active` for ``q`` given as a list of floats (rad)."""
         if dt != self._dt:
             self._prepare(dt)
         # Comparing seven Python floats beats four numpy calls here (1 kHz loop).
-        qs = q.tolist()
         if len(qs) != len(self._q_hi):
             raise ValueError(f"q has {len(qs)} joints, the limits {len(self._q_hi)}")
         return any(map(operator.gt, qs, self._q_hi)) or any(map(operator.lt, qs, self._q_lo))

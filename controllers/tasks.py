@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import abc
 import math
+from collections.abc import Sequence
 
 import numpy as np
 import pinocchio as pin
@@ -157,14 +158,28 @@ class FrameTask(Task):
         Updates :attr:`error`, :attr:`position_error` and :attr:`orientation_error`. The
         returned array is a buffer of this task, overwritten by the next call.
         """
+        v, w = self.target_velocity, self.target_angular_velocity
+        return self.twist_to(kin, self.target_position.tolist(), self.target_rotation,
+                             None if v is None else v.tolist(),
+                             None if w is None else w.tolist())
+
+    def twist_to(self, kin: Kinematics, position: Sequence[float], rotation: np.ndarray,
+                 velocity: Sequence[float] | None = None,
+                 angular_velocity: Sequence[float] | None = None) -> np.ndarray:
+        """:meth:`twist` toward a target given as floats, not set by :meth:`set_target`.
+
+        ``position`` (m), ``velocity`` (m/s) and ``angular_velocity`` (rad/s) are three floats
+        each (None: zero), ``rotation`` a (3, 3) array; the same arithmetic as :meth:`twist`,
+        for a caller that holds the target as lists (the 1 kHz loop).
+        """
         # On Python floats: for three- and six-vectors that is cheaper than numpy calls, and
         # it rounds the same way (one product and one sum per entry).
-        r0, r1, r2 = self.target_position.tolist()
+        r0, r1, r2 = position
         p0, p1, p2 = kin.position.tolist()
         e0, e1, e2 = r0 - p0, r1 - p1, r2 - p2
         # ndarray.dot rather than np.dot: it skips the __array_function__ dispatch, ~0.5 µs of
         # each small product here.
-        e3, e4, e5 = _log3(self.target_rotation.dot(kin.rotation.T, out=self._R_err)).tolist()
+        e3, e4, e5 = _log3(rotation.dot(kin.rotation.T, out=self._R_err)).tolist()
         self.position_error = pe = math.hypot(e0, e1, e2)
         self.orientation_error = oe = math.hypot(e3, e4, e5)
         # Square-root law far from the target: the feedback speed sqrt(2 d e) is one that can
@@ -173,27 +188,31 @@ class FrameTask(Task):
         kp = min(self.position_gain, self._kp_cap / math.sqrt(pe or 1.0))
         ko = min(self.orientation_gain, self._ko_cap / math.sqrt(oe or 1.0))
         x0, x1, x2, x3, x4, x5 = kp * e0, kp * e1, kp * e2, ko * e3, ko * e4, ko * e5
-        if self.target_velocity is not None:
-            v0, v1, v2 = self.target_velocity.tolist()
+        if velocity is not None:
+            v0, v1, v2 = velocity
             x0, x1, x2 = x0 + v0, x1 + v1, x2 + v2
-        if self.target_angular_velocity is not None:
-            w0, w1, w2 = self.target_angular_velocity.tolist()
+        if angular_velocity is not None:
+            w0, w1, w2 = angular_velocity
             x3, x4, x5 = x3 + w0, x4 + w1, x5 + w2
         self._error = (e0, e1, e2, e3, e4, e5)
         xi = self._xi
         xi[:] = (x0, x1, x2, x3, x4, x5)
         return xi
 
-    def normal_equations(self, kin: Kinematics, H: np.ndarray, g: np.ndarray) -> None:
+    def normal_equations(self, kin: Kinematics, H: np.ndarray, g: np.ndarray,
+                         xi: np.ndarray | None = None) -> None:
         """Write ``H = J^T W J`` (n, n) and ``g = J^T W xi`` (n,) in place (overwrite).
 
         The task's cost is ``1/2 v^T H v - g^T v`` plus a constant; :meth:`contribute` adds
         it to a QP, the controller writes it directly as the first term of its objective.
+        ``xi`` (shape (6,)) is the twist if already computed (:meth:`twist_to`), else
+        :meth:`twist` at ``kin``.
         """
         J = kin.jacobian
         if J.shape[1] != self._n:
             self._allocate(J.shape[1])
-        xi = self.twist(kin)
+        if xi is None:
+            xi = self.twist(kin)
         if self._unit_weights:  # W = I: skip a (6, n) product every control period
             WJ = J
         else:

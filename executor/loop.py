@@ -245,15 +245,15 @@ class ControlLoop:
                 kr = min(max(state.k, 0), self._n_ref - 1)
                 rotations, omegas = self.setup.rotations, self.setup.omega
                 inv_dt = 1.0 / self.dt
-                secant = _array([(b - a) * inv_dt
-                                 for a, b in zip(state.shaped[0], target[0], strict=True)])
-                res = self.controller.step(
-                    _array(state.q_ref), _array(state.shaped[0]), secant,
+                secant = [(b - a) * inv_dt for a, b in zip(state.shaped[0], target[0],
+                                                           strict=True)]
+                q_next, dq, state.qp_us = self.controller.command(
+                    state.q_ref, state.shaped[0], secant,
                     None if rotations is None else rotations[kr],
-                    None if omegas is None or state.phase != TRACK else omegas[kr])
-                state.qp_status, state.qp_us = QP_OK, res.solve_time_us
+                    None if omegas is None or state.phase != TRACK else omegas[kr].tolist())
+                state.qp_status = QP_OK
                 state.tick_us = 1e6 * (time.perf_counter() - self._t_tick)
-                return res.q_next.tolist(), res.dq.tolist()
+                return q_next, dq
             except (ControllerError, ShapingError) as exc:
                 fault = as_fault(exc, state.i)
                 state.qp_status = _QP_STATUS.get(fault.kind, QP_NOT_RUN)

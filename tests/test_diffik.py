@@ -432,3 +432,67 @@ def test_rotation_validation_drawn(quat, noise, scale, reflect):
     else:
         with pytest.raises(InvalidConfigurationError, match="rotation"):
             as_rotation_matrix(R, "R")
+
+
+def _rotating(R0, t, rate=0.05):
+    """R0 turned about the base z axis at ``rate`` rad/s, and that angular velocity."""
+    return pin.exp3(np.array([0.0, 0.0, rate * t])) @ R0, np.array([0.0, 0.0, rate])
+
+
+@pytest.mark.parametrize("case", ["abrupt_start", "near_a_limit", "oriented", "rows"])
+def test_command_on_lists_is_step_bit_for_bit(robot, case):
+    """The loop's list interface against step, both controllers at the same state every
+    period: the same commands to the bit, the same shortcut count and previous command,
+    through saturated acceleration bounds, a joint near its position limit (the path that
+    goes through step) and an orientation target."""
+    settings = IKSettings(cartesian_velocity_limit=case == "rows")
+    by_step, by_command = FusedDiffIKController(robot, settings), FusedDiffIKController(robot,
+                                                                                      settings)
+    q = robot.q_neutral.copy()
+    if case == "near_a_limit":
+        q[3] = robot.limits.q_max[3] - 0.02  # joint 4 within its braking distance
+    p0, R0 = robot.fk(q)
+    by_step.reset(q)
+    by_command.reset(q)
+    for k in range(300):
+        t = k * settings.dt
+        pos, vel = smooth_circle(p0, t, freq=0.5, ramp=0.05)
+        R, w = _rotating(R0, t) if case == "oriented" else (None, None)
+        a = by_step.step(q, pos, vel, R, w)
+        q_next, dq, us = by_command.command(q.tolist(), pos.tolist(), vel.tolist(), R,
+                                            None if w is None else w.tolist())
+        assert type(q_next) is list and type(dq) is list and us > 0
+        assert q_next == a.q_next.tolist() and dq == a.dq.tolist(), f"period {k}"
+        assert by_command.frame_task.position_error == a.position_error
+        q = a.q_next
+    assert by_command.n_steps == by_step.n_steps == 300
+    assert by_command.n_shortcut == by_step.n_shortcut
+    if case != "rows":
+        assert 0 < by_step.n_shortcut < 300  # both paths were exercised
+    np.testing.assert_array_equal(by_command.previous_command, by_step.previous_command)
+    # The plain controller's command is its step on arrays.
+    plain = DiffIKController(robot, settings)
+    plain.reset(robot.q_neutral)
+    again = DiffIKController(robot, settings)
+    again.reset(robot.q_neutral)
+    res = again.step(robot.q_neutral, p0, np.zeros(3))
+    assert plain.command(robot.q_neutral.tolist(), p0.tolist(), [0.0] * 3)[:2] == \
+        (res.q_next.tolist(), res.dq.tolist())
+
+
+def test_command_refuses_bad_input_as_step_does(robot):
+    ctrl = FusedDiffIKController(robot)
+    q, p0 = robot.q_neutral.tolist(), robot.fk(robot.q_neutral)[0].tolist()
+    with pytest.raises(InvalidConfigurationError, match="reset"):
+        ctrl.command(q, p0)
+    ctrl.reset(robot.q_neutral)
+    with pytest.raises(InvalidConfigurationError, match="q must be finite"):
+        ctrl.command([np.nan] + q[1:], p0)
+    with pytest.raises(InvalidConfigurationError, match="shape"):
+        ctrl.command(q[:6], p0)
+    with pytest.raises(InvalidConfigurationError, match="target_velocity"):
+        ctrl.command(q, p0, [0.0, np.inf, 0.0])
+    with pytest.raises(InvalidConfigurationError, match="target_rotation"):
+        ctrl.command(q, p0, None, np.eye(3) * 2.0)
+    assert ctrl.n_steps == 0
+    assert ctrl.command(q, p0)[1] == pytest.approx([0.0] * 7, abs=1e-9)

@@ -86,11 +86,11 @@ def test_a_failing_qp_stops_the_arm_and_is_logged(robot, tmp_path, monkeypatch, 
     class FailingController(FusedDiffIKController):
         calls = 0
 
-        def step(self, *args, **kwargs):
+        def command(self, *args, **kwargs):  # what the loop calls
             FailingController.calls += 1
             if FailingController.calls > fail_at:
                 raise error("injected: the QP failed")
-            return super().step(*args, **kwargs)
+            return super().command(*args, **kwargs)
 
     monkeypatch.setattr(execution_module, "FusedDiffIKController", FailingController)
     result = execute(circle_plan(frequency_hz=1.0, turns=1.0, ease_s=0.25), FAST,
