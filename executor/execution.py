@@ -32,6 +32,7 @@ from executor.runlog import LOG_FILE, LogParts, RunLog, RunRecorder, write_json,
 from executor.sensing import make_estimator
 from executor.settings import ExecutorSettings
 from executor.shaping import CartesianShaper
+from executor.shaping_batched import BatchedShaper
 from executor.status import CRASHED, INCOMPLETE, OK
 from executor.summary import summarize
 
@@ -175,7 +176,9 @@ def _run(plan: Plan, settings: ExecutorSettings, setup: RunSetup, recorder: RunR
                                    settings.dt, np.random.default_rng(settings.seed), robot.nq,
                                    controller_deficit_step(settings))
         controller = FusedDiffIKController(robot, ik_settings)
-        shaper = CartesianShaper(setup.reference, setup.cartesian, settings.junction_fraction)
+        # Open loop, so computed a batch of ticks ahead (executor.shaping_batched).
+        shaper = BatchedShaper(CartesianShaper(setup.reference, setup.cartesian,
+                                               settings.junction_fraction))
         parts = None if folder is None else LogParts(folder.path)
         loop = ControlLoop(setup, plant, estimator, controller, shaper, recorder, settings,
                            interrupt, parts)
