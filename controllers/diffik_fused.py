@@ -180,10 +180,13 @@ class FusedDiffIKController(DiffIKController):
         if mu > 0 and info == 0:
             np.negative(x, out=x)
             dq = x.tolist()
-            if not (_isfinite(sum(dq)) and all(
-                    max(p - s, lo) <= xj <= min(p + s, hi)
-                    for xj, p, s, hi, lo in zip(dq, previous, step, v_max, v_min,
-                                                strict=False))):
+            if _isfinite(sum(dq)):
+                # A loop, not all() over a generator: one frame less per joint (1 kHz).
+                for xj, p, s, hi, lo in zip(dq, previous, step, v_max, v_min, strict=False):
+                    if not max(p - s, lo) <= xj <= min(p + s, hi):
+                        dq = None
+                        break
+            else:
                 dq = None
         if dq is None:
             return super().command(q, target_position, v, target_rotation, w)

@@ -176,6 +176,9 @@ class ControlLoop:
                                 None if observer is None else BRAKE_FLOOR)
         self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
         self._model, self._data, self._tcp = robot.model, robot.data, robot.tcp_frame_id
+        # A view of the TCP placement's translation in the model's data, made once (making
+        # it costs more than the frame update that fills it).
+        self._tcp_position = robot.data.oMf[robot.tcp_frame_id].translation
         self._motion = tcp_motion(robot)  # the record's TCP kinematics, a chunk at a time
         self.collisions = (CollisionGuard(lim, dt, BRAKE_FRACTION) if plant.touchable
                            else None)
@@ -314,7 +317,8 @@ class ControlLoop:
         if state.phase == STOP:
             return
         _forward_kinematics(self._model, self._data, _array(state.q))
-        tcp = _frame_placement(self._model, self._data, self._tcp).translation.tolist()
+        _frame_placement(self._model, self._data, self._tcp)
+        tcp = self._tcp_position.tolist()
         detected = self.watchdog.check(tcp, target[0], state.q, state.dq)
         if detected is None and self.collisions is not None:
             detected = self.collisions.check(self.plant, state.dq)
