@@ -21,9 +21,10 @@ every log array), with the work per tick cut where it was measured (docs/design.
   not copied again) by a flat gather of its upper triangle into the lower one (index arrays
   made once) instead of a two-dimensional fancy index;
 * the observer's estimate, its bound (the largest ``|(M z)_j| / d_max_j`` by :func:`max`
-  over ``map``, no generator), ``u + z`` (one NumPy sum into the array RNEA takes) and the
-  record of the sent acceleration run inline in :meth:`~FusedJointTorqueControl.command` on
-  the observer's state, without the copies of the list the plain methods make;
+  over ``map``, no generator), ``u + z`` (on floats, as the plain class sums it; one array
+  for RNEA) and the record of the sent acceleration run inline in
+  :meth:`~FusedJointTorqueControl.command` on the observer's state, without the copies of
+  the list the plain methods make;
 * the torque box (with the rate limit, the limits' negatives made once) and the clip of the
   torque to it are one loop, which also notes whether the clip cut anything: the torque QP
   (:meth:`JointTorqueControl._within_torque`, shared) runs only on such ticks, as before.
@@ -99,25 +100,21 @@ class FusedJointTorqueControl(JointTorqueControl):
                     z = [zj + beta * (cj - (vj - pj) * inv_dt - zj)
                          for zj, cj, vj, pj in zip(observer.z, history[0], dq, observer._dq,
                                                    strict=False)]
-                z_arr = _array(z)
                 # The bound on M(q) z from RNEA; the plain bound's max over the same ratios,
                 # in the same order, without a generator frame per element.
                 torque = _rnea(self._inertial, self._inertial_data, q_arr, self._at_rest,
-                               z_arr).tolist()
+                               _array(z)).tolist()
                 excess = max(map(truediv, map(abs, torque), observer.d_max))
                 if excess > 1.0:
                     z = [zj / excess for zj in z]
-                    z_arr = _array(z)
                     observer.n_bounded += 1
                 observer.z = z
             else:
                 z = observer.z
-                z_arr = _array(z)
             observer._dq = dq
-            c_arr = _array(u)
-            c_arr += z_arr  # u + z, element by element (the same IEEE sums)
-            c = c_arr.tolist()
-            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, c_arr)
+            # u + z on floats (the plain class's sums), one array for RNEA.
+            c = [a + b for a, b in zip(u, z, strict=False)]
+            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
         tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
         tau, cut = self._clip_torque(tau_cmd)
         if cut and all(map(_isfinite, tau_cmd)):
