@@ -28,7 +28,8 @@ preempting this one do not inflate.
   and the loop's fast path (:class:`~executor.joint_control_fused.FusedJointTorqueControl`);
 - the split of our tick, on each plant, from one more run whose plant, controller, shaper and
   joint control are wrapped in timers: plant (step and readout), QP
-  (:class:`~controllers.FusedDiffIKController`), ruckig, joint control
+  (:meth:`~controllers.FusedDiffIKController.command`), ruckig (the shaper's updates, which
+  :class:`~executor.shaping_batched.BatchedShaper` runs a batch of ticks ahead), joint control
   (the loop's class; of it, the disturbance observer's
   estimate with the mass matrix of its bound, timed on the plain class only: ``null`` for the
   fast path, which runs it inline, see ``--joint-control plain``; and the torque-limit QP of
