@@ -496,3 +496,9 @@ def test_command_refuses_bad_input_as_step_does(robot):
         ctrl.command(q, p0, None, np.eye(3) * 2.0)
     assert ctrl.n_steps == 0
     assert ctrl.command(q, p0)[1] == pytest.approx([0.0] * 7, abs=1e-9)
+    # Bounds that cross after a reset to a velocity beyond the limits: step's error.
+    dq = np.zeros(7)
+    dq[2] = robot.limits.v_max[2] + 2 * robot.limits.a_max[2] * ctrl.settings.dt
+    ctrl.reset(robot.q_neutral, dq)
+    with pytest.raises(QPInfeasibleError, match="panda_joint3"):
+        ctrl.command(q, p0)
