@@ -176,6 +176,9 @@ class ControlLoop:
                                 None if observer is None else BRAKE_FLOOR)
         self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
         self._model, self._data, self._tcp = robot.model, robot.data, robot.tcp_frame_id
+        # A view of the TCP placement's translation in the model's data, made once (making
+        # it costs more than the frame update that fills it).
+        self._tcp_position = robot.data.oMf[robot.tcp_frame_id].translation
         self._motion = tcp_motion(robot)  # the record's TCP kinematics, a chunk at a time
         self.collisions = (CollisionGuard(lim, dt, BRAKE_FRACTION) if plant.touchable
                            else None)
@@ -245,15 +248,15 @@ class ControlLoop:
                 kr = min(max(state.k, 0), self._n_ref - 1)
                 rotations, omegas = self.setup.rotations, self.setup.omega
                 inv_dt = 1.0 / self.dt
-                secant = _array([(b - a) * inv_dt
-                                 for a, b in zip(state.shaped[0], target[0], strict=True)])
-                res = self.controller.step(
-                    _array(state.q_ref), _array(state.shaped[0]), secant,
+                secant = [(b - a) * inv_dt for a, b in zip(state.shaped[0], target[0],
+                                                           strict=True)]
+                q_next, dq, state.qp_us = self.controller.command(
+                    state.q_ref, state.shaped[0], secant,
                     None if rotations is None else rotations[kr],
-                    None if omegas is None or state.phase != TRACK else omegas[kr])
-                state.qp_status, state.qp_us = QP_OK, res.solve_time_us
+                    None if omegas is None or state.phase != TRACK else omegas[kr].tolist())
+                state.qp_status = QP_OK
                 state.tick_us = 1e6 * (time.perf_counter() - self._t_tick)
-                return res.q_next.tolist(), res.dq.tolist()
+                return q_next, dq
             except (ControllerError, ShapingError) as exc:
                 fault = as_fault(exc, state.i)
                 state.qp_status = _QP_STATUS.get(fault.kind, QP_NOT_RUN)
@@ -314,7 +317,8 @@ class ControlLoop:
         if state.phase == STOP:
             return
         _forward_kinematics(self._model, self._data, _array(state.q))
-        tcp = _frame_placement(self._model, self._data, self._tcp).translation.tolist()
+        _frame_placement(self._model, self._data, self._tcp)
+        tcp = self._tcp_position.tolist()
         detected = self.watchdog.check(tcp, target[0], state.q, state.dq)
         if detected is None and self.collisions is not None:
             detected = self.collisions.check(self.plant, state.dq)
