@@ -17,7 +17,8 @@ Safe by construction (docs/design.md, "Executor: brake"):
   and the torque is clipped to its limits;
 - on the realistic plant, noise-free, the joint control also bounds the acceleration it
   predicts the arm to do from the deficit just measured (within the braking box and the jerk
-  box);
+  box); under encoder noise it keeps the change of the sent acceleration within the jerk box
+  less what the joint friction may change by in a step (:mod:`executor.friction_reserve`);
 - on the realistic plant it narrows its braking box by the disturbance
   observer's compensation, down to :data:`BRAKE_FLOOR` of the limits; given that ``floor``,
   a stop at :data:`BRAKE_FRACTION` is kept only if decelerating at the floor also stays inside

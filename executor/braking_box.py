@@ -9,18 +9,25 @@ the acceleration, jerk and velocity boxes (docs/design.md, "Executor: brake"):
   ``u + z``, stays in the box (:meth:`BrakingBoxes._within_sent_box`);
 - noise-free, at any fraction: so that the acceleration the arm is predicted to do, from the
   deficit it met in the step just measured, stays within the braking box and the jerk box
-  (:meth:`BrakingBoxes._within_predicted_box`).
+  (:meth:`BrakingBoxes._within_predicted_box`);
+- under noise, at any fraction: so that the change of the sent acceleration ``u + z`` stays
+  within the jerk box less what the friction may change by between the two steps
+  (:meth:`BrakingBoxes._within_friction_reserve`, :mod:`executor.friction_reserve`).
 
 The bounds these cuts amount to are kept for the torque QP of the same tick, which intersects
 its acceleration box with them. A mixin of :class:`executor.joint_control.JointTorqueControl`:
 it reads the control's boxes (``_sent_box``, ``_floor``, ``_track``), its flags
-(``_narrowing``, ``_predicting``), its last command ``u`` and its observer's state.
+(``_narrowing``, ``_predicting``), its ``friction_reserve``, its last command ``u`` and sent
+acceleration ``sent``, its model and its observer's state.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+
+import numpy as np
+import pinocchio as pin
 
 #: Steps between the deficit last measured and the step a command acts in (the measured step,
 #: then the interface's period of delay): how far the noise-free brake extrapolates it.
@@ -30,19 +37,71 @@ PREDICT_STEPS = 2
 class BrakingBoxes:
     """The braking cuts of the module docstring (a mixin of the joint control)."""
 
-    def _within_braking_boxes(self, u: list[float], dq: Sequence[float]) -> bool:
+    def _within_braking_boxes(self, u: list[float], dq: Sequence[float],
+                              q: Sequence[float]) -> bool:
         """While braking with an observer: the cuts of :meth:`_within_sent_box` (a stop below
-        the full limits) and, noise-free, then :meth:`_within_predicted_box`, on ``u`` (rad/s^2,
-        in place) at the estimated velocity ``dq`` (rad/s); whether any was cut. The bounds of
-        ``u`` they amount to are kept in ``_brake_bounds`` for the torque QP of the same tick,
-        so that a torque or torque-rate cut does not undo them."""
+        the full limits) and, noise-free, then :meth:`_within_predicted_box` (under noise
+        :meth:`_within_friction_reserve`), on ``u`` (rad/s^2, in place) at the estimated state
+        ``q``, ``dq`` (rad, rad/s); whether any was cut. The bounds of ``u`` they amount to
+        are kept in ``_brake_bounds`` for the torque QP of the same tick, so that a torque or
+        torque-rate cut does not undo them."""
         n = len(u)
         lo, hi = [-math.inf] * n, [math.inf] * n
         cut = self._narrowing and self._within_sent_box(u, lo, hi)
         if self._predicting:
             cut = self._within_predicted_box(u, dq, lo, hi) or cut
+        elif self.friction_reserve is not None:
+            cut = self._within_friction_reserve(u, q, dq, lo, hi) or cut
         self._brake_bounds = (lo, hi)
         return cut
+
+    def _within_friction_reserve(self, u: list[float], q: Sequence[float],
+                                 dq: Sequence[float], lo: list[float], hi: list[float]) -> bool:
+        """While braking under noise: cut ``u`` (in place) so that the sent acceleration's
+        change, ``u + z_next - c_prev``, stays within ``[-j dt + R-, j dt - R+]``, the kept
+        jerk box less the friction's possible change between the step ``c_prev`` acts in and
+        the next (:meth:`executor.friction_reserve.FrictionReserve.bounds` at the model's
+        ``M(q)^-1``; its derivation in :mod:`executor.friction_reserve`); then the arm's jerk
+        ``(c_k - c_{k-1}) - (w_{k+1} - w_k)`` keeps the box whatever the friction does.
+        ``z_next`` is the observer's next estimate (its low-pass step on the filter's
+        deficit), ``c_prev`` the last sent acceleration. Where that interval and the
+        acceleration bounds (``[-a, a]`` and ``lo``, ``hi``) do not meet, the acceleration
+        bound nearer is kept. Whether any was cut; the bounds on ``u`` are intersected into
+        ``lo``, ``hi`` (rad/s^2)."""
+        obs = self.observer
+        beta = obs.smoothing
+        r_minus, r_plus = self.friction_reserve.bounds(
+            self._inverse_inertia(q), dq, self.u, self.acceleration_margin, self._sent_box)
+        cut = False
+        for j, (x, a, (_, jdt, _, _), zj, wj, cj, rm, rp) in enumerate(zip(
+                u, self._sent_box, self._track[2], obs.z, obs.source.deficit, self.sent,
+                r_minus, r_plus, strict=True)):
+            d = zj + beta * (wj - zj) - cj           # c_k - c_{k-1} = u_k + d
+            bottom, top = -jdt + rm - d, jdt - rp - d
+            if bottom > top:  # the reserve never closes the box (tested); kept safe anyway
+                bottom = top = 0.5 * (bottom + top)
+            a_lo, a_hi = max(lo[j], -a), min(hi[j], a)
+            if top < a_lo:
+                bottom = top = a_lo
+            elif bottom > a_hi:
+                bottom = top = a_hi
+            else:
+                bottom, top = max(bottom, a_lo), min(top, a_hi)
+            if x > top:
+                u[j], cut = top, True
+            elif x < bottom:
+                u[j], cut = bottom, True
+            lo[j], hi[j] = bottom, top
+        return cut
+
+    def _inverse_inertia(self, q: Sequence[float]) -> np.ndarray:
+        """The model's ``M(q)^-1`` (1/(kg m^2)), symmetric (pinocchio fills the upper
+        triangle; a data of its own, so that the control's is left as it was)."""
+        data = getattr(self, "_minv_data", None)
+        if data is None:
+            data = self._minv_data = self.model.createData()
+        m = pin.computeMinverse(self.model, data, np.asarray(q, dtype=float))
+        return np.triu(m) + np.triu(m, 1).T
 
     def _within_sent_box(self, u: list[float], lo: list[float], hi: list[float]) -> bool:
         """While braking with an observer: cut ``u`` (in place) to the braking box narrowed by

@@ -59,6 +59,7 @@ from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION
 from executor.braking_box import BrakingBoxes
 from executor.disturbance import AccelerationObserver
 from executor.errors import SettingsError
+from executor.friction_reserve import FrictionReserve, friction_reserve_for
 
 _array = np.array
 _rnea = pin.rnea
@@ -155,6 +156,10 @@ class JointTorqueControl(BrakingBoxes):
         # brake bounds the acceleration it predicts the arm to do (_within_predicted_box).
         self._predicting = observer is not None and acceleration_margin == 0.0 \
             and jerk_margin == 0.0
+        #: Under noise, the friction's change the braking jerk box reserves
+        #: (:meth:`_within_friction_reserve`); made at the first :meth:`braking` from the
+        #: observer's deficit filter if None. Noise-free (or without an observer): unused.
+        self.friction_reserve: FrictionReserve | None = None
         self.reset()
 
     def braking(self, fraction: float) -> None:
@@ -173,13 +178,19 @@ class JointTorqueControl(BrakingBoxes):
         margins 0), the box and the jerk box then also bound the acceleration the arm is
         predicted to do, from the deficit it met in the step just measured
         (:meth:`_within_predicted_box`), at any ``fraction`` (docs/design.md, "Executor:
-        brake"). Undone by :meth:`reset`.
+        brake"). With an observer under noise (it reads the deficit filter), the change of the
+        sent acceleration is kept within the jerk box less the friction's possible change
+        (:meth:`_within_friction_reserve`), at any ``fraction``. Undone by :meth:`reset`.
         """
         a_box = np.minimum(self._track[1], (fraction + BRAKE_HEADROOM) * self._limits_a)
         self.a_max, self._a = a_box.tolist(), a_box
         self._joints = [(a, *rest[1:]) for a, rest in zip(self.a_max, self._track[2],
                                                            strict=True)]
-        if self.observer is not None and (fraction < 1.0 or self._predicting):
+        if self.observer is not None and not self._predicting \
+                and self.friction_reserve is None:
+            self.friction_reserve = friction_reserve_for(self.observer.source, self.dt)
+        if self.observer is not None and (fraction < 1.0 or self._predicting
+                                          or self.friction_reserve is not None):
             self._sent_box = self.a_max
             self._floor = np.minimum(a_box, BRAKE_FLOOR * self._limits_a).tolist()
             self._narrowing, self._deficit = fraction < 1.0, None
@@ -233,7 +244,7 @@ class JointTorqueControl(BrakingBoxes):
                 limited = True
             u.append(x)
         if self._sent_box is not None:
-            limited = self._within_braking_boxes(u, dq) or limited
+            limited = self._within_braking_boxes(u, dq, q) or limited
         previous, self.u = self.u, u
         return u, previous, limited
 

@@ -118,6 +118,29 @@ def _deficit_filter_noise_std(noise_std: float, gain: tuple[float, float, float]
     return math.sqrt(S[3, 3]), math.sqrt(rate_var)
 
 
+def velocity_noise_std(noise_std: float, gain: tuple[float, float, float], dt: float
+                       ) -> float:
+    """Stationary std of the velocity error of :class:`executor.sensing.DeficitKalmanFilter`
+    on pure encoder noise (rad/s): ``sqrt(S_dq,dq)`` of ``e_k = (I - K H) F e_{k-1} + K n_k``
+    (errors after the update, the linear filter; the friction law's slope in its prediction
+    is not in it: measured beside it, docs/design.md, "The friction's jerk at rest").
+
+    Raises
+    ------
+    SettingsError
+        On a negative noise, a non-positive period, or unstable error dynamics.
+    """
+    if not (noise_std >= 0 and dt > 0):
+        raise SettingsError(f"need noise_std >= 0 and dt > 0, got {noise_std}, {dt}")
+    if noise_std == 0:
+        return 0.0
+    K = np.array([float(g) for g in gain])
+    E = (np.eye(3) - np.outer(K, [1.0, 0.0, 0.0])) @ deficit_transition(dt)
+    if np.max(np.abs(np.linalg.eigvals(E))) >= 1.0:
+        raise SettingsError(f"the filter's gains {gain} leave its error dynamics unstable")
+    return math.sqrt(_stationary_covariance(E, noise_std**2 * np.outer(K, K))[1, 1])
+
+
 def _stationary_covariance(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
     """``S = sum_k A^k Q A^kT``, the solution of ``S = A S A^T + Q`` for a stable ``A``, by
     doubling (``S <- S + A S A^T``, ``A <- A^2``): no linear solve, which the states' scales
@@ -149,4 +172,4 @@ def noise_margins(noise_std: float, gain: tuple[float, float] | None, time_const
     return sigmas * std, sigmas * rate_std / dt
 
 
-__all__ = ["MARGIN_SIGMAS", "noise_margins", "observer_noise_std"]
+__all__ = ["MARGIN_SIGMAS", "noise_margins", "observer_noise_std", "velocity_noise_std"]

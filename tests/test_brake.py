@@ -9,6 +9,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION, JointBrake
+from executor.braking_box import BrakingBoxes
 from executor.deficit_sensing import DeficitSensing
 from executor.faults import Watchdog
 from executor.joint_control import JointTorqueControl
@@ -218,8 +219,10 @@ def _panda_stop(robot, j, upper, speed, gap, noise, seed, rest):
     margins): joint ``j`` is driven toward a position limit under control (accelerating at a
     third of its limit, then 80 ms at ``speed``), so the observer has the friction it meets,
     and the brake starts where the watchdog just lets it through plus ``gap``. Returns the
-    plant's velocities after every step, the index of the step the brake's first torque acts
-    in, the positions and the brake's start velocity."""
+    plant's positions and velocities after every step, the index of the step the brake's
+    first torque acts in and the brake's start speed; None where there is no such state (the
+    limit is closer than the drive from rest, or the state the drive arrived at is one the
+    watchdog does not let through)."""
     settings = ExecutorSettings(plant="panda", measurement_noise_std=noise, seed=seed,
                                 plots=False)
     lim = robot.limits
@@ -275,6 +278,12 @@ def _panda_stop(robot, j, upper, speed, gap, noise, seed, rest):
             qs.append(q_true)
             dqs.append(dq_true)
         first = len(dqs) + 1       # the step after the brake's first command (one period late)
+        if not all(lim.q_min[i] <= dog.stop_position(i, q[i], dq[i]) <= lim.q_max[i]
+                   for i in range(7)):
+            # The drive arrived faster than asked (a joint 1 drive at 0.54 of its speed limit
+            # reached 1.44 rad/s instead of 1.17): the loop's watchdog would have braked
+            # earlier, from a state it lets through.
+            return None
         brake.start(q, dq, control.u)
         control.braking(brake.fraction)
         start_speed = abs(dq_true[j])
@@ -289,7 +298,14 @@ def _panda_stop(robot, j, upper, speed, gap, noise, seed, rest):
     return np.array(qs), np.array(dqs), first, start_speed
 
 
-def _assert_panda_stop_within_limits(robot, out):
+#: The held arm's velocity under encoder noise, per radian of noise std (1/s): at 3 mrad the
+#: closed loop at rest moves its joints at up to 0.065 rad/s (measured on joint 1's slowest
+#: drawn stop: 0.05-0.065 rad/s on joints 1, 2 and 6 from 25 ms after the stop to its end,
+#: with or without the friction reserve; docs/design.md, "The friction's jerk at rest").
+REST_JITTER_PER_NOISE = 25.0
+
+
+def _assert_panda_stop_within_limits(robot, out, noise=0.0):
     lim = robot.limits
     qs, dqs, first, start_speed = out
     ddq = np.diff(dqs, axis=0) / DT            # row k: the step after the state k
@@ -303,7 +319,7 @@ def _assert_panda_stop_within_limits(robot, out):
     # Not "at rest within 150 ms": measured, joint 1 of an outstretched arm under the
     # torque-rate limit overshoots its stop and swings back (0.26 rad/s left after 0.2 s;
     # docs/design.md, "Executor: brake"). It does slow down.
-    assert np.abs(dqs[-1]).max() < max(0.5 * start_speed, 0.02)
+    assert np.abs(dqs[-1]).max() < max(0.5 * start_speed, 0.02, REST_JITTER_PER_NOISE * noise)
 
 
 def _draw_panda_stop(robot, data, noise):
@@ -316,7 +332,7 @@ def _draw_panda_stop(robot, data, noise):
     gap = data.draw(st.floats(0.0, 0.4))
     rest = np.array([data.draw(st.floats(0.2, 0.8)) for _ in range(7)])
     out = _panda_stop(robot, j, upper, speed, gap, noise, data.draw(st.integers(0, 99)), rest)
-    assume(out is not None)  # no such state: the limit is closer than the drive from rest
+    assume(out is not None)  # no such state (the limit too close, or the watchdog's fault)
     return out
 
 
@@ -331,31 +347,48 @@ def test_brake_on_the_realistic_plant_from_states_near_every_limit(robot, data):
     _assert_panda_stop_within_limits(robot, _draw_panda_stop(robot, data, 0.0))
 
 
-@settings(max_examples=12, deadline=None, derandomize=True, database=None)
+@settings(max_examples=16, deadline=None, derandomize=True, database=None)
 @given(data=st.data())
 def test_brake_on_the_realistic_plant_under_noise_from_states_near_every_limit(robot, data):
-    """The stops of the test above with 0.5 or 1 mrad of encoder noise (the deficit filter,
-    its margins and the observer reading its deficit): the plant's positions, velocities,
-    accelerations and jerks stay within the limits. At 3 mrad a draw still exceeds the wrist's
-    jerk limit (the next test)."""
-    noise = data.draw(st.sampled_from([5e-4, 1e-3]))
-    _assert_panda_stop_within_limits(robot, _draw_panda_stop(robot, data, noise))
+    """The stops of the test above with 0.5, 1 or 3 mrad of encoder noise (the deficit filter,
+    its margins, the observer reading its deficit and the friction's change reserved in the
+    braking jerk box): the plant's positions (every stop stays inside its limits), velocities,
+    accelerations and jerks stay within the limits."""
+    noise = data.draw(st.sampled_from([5e-4, 1e-3, 3e-3]))
+    _assert_panda_stop_within_limits(robot, _draw_panda_stop(robot, data, noise), noise)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="open: at 3 mrad the friction's flip at rest on the wrist is not "
-                          "reserved in the braking jerk box (docs/design.md, 'Executor: "
-                          "brake', 'The noisy brake')")
 def test_brake_on_the_realistic_plant_at_three_milliradians_on_the_wrist(robot):
     """Joint 6 braked toward its upper limit from 0.41 of its speed limit, 0.33 rad beyond
     where the watchdog lets it through, 3e-3 rad of noise: the draw Hypothesis found with 3
-    mrad in the test above, measured 1.041 x the jerk limit on joint 7. A strict xfail: it
-    fails the day the brake keeps the limit here."""
+    mrad in the test above. Joint 7, at rest, met the friction's flip (its velocity through
+    zero within a tick of the stop's pulse) and exceeded its jerk limit, 1.041 x, before the
+    braking jerk box reserved the friction's change (docs/design.md, "Executor: brake", "The
+    friction's jerk at rest")."""
     rest = np.array([0.32996205105323606, 0.4129079478607515, 0.32996205105323606,
                      0.7047566223129502, 0.32996205105323606, 0.70337, 0.70337])
     out = _panda_stop(robot, 5, True, 0.4129079478607515 * robot.limits.v_max[5],
                       0.32996205105323606, 3e-3, 87, rest)
     _assert_panda_stop_within_limits(robot, out)
+
+
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="open: a stop at the full limits under noise has no bound on the "
+                          "observer's residual (docs/design.md, 'Executor: brake', 'The "
+                          "friction's jerk at rest')")
+def test_brake_at_the_full_limits_under_noise_on_the_first_joint(robot):
+    """Joint 1 braked toward its lower limit from half its speed limit, from where the
+    watchdog lets the estimate through, 0.5 mrad of noise, the other joints mid-range: a stop
+    at the full limits (the limit is near), found by the test above once it drew 3 mrad too.
+    Joint 1's command sits at its box (14.48 rad/s^2) with ``z`` = -7.1 while the arm does
+    15.27: the observer's residual is 0.8 rad/s^2 where the margin reserves 0.22, 1.018 x the
+    acceleration limit (1.017 x without the friction reserve; noise-free the watchdog does not
+    let this state through). The narrowing by ``|z|`` is for stops below the full limits and
+    the predicted box is noise-free only. A strict xfail: it fails the day this is bounded."""
+    out = _panda_stop(robot, 0, False, 0.5 * robot.limits.v_max[0], 0.0, 5e-4, 0,
+                      np.full(7, 0.5))
+    assert out is not None
+    _assert_panda_stop_within_limits(robot, out, 5e-4)
 
 
 def test_brake_on_the_realistic_plant_with_a_milliradian_of_noise(robot):
@@ -441,3 +474,16 @@ def test_noise_free_brake_bounds_the_acceleration_it_predicts(robot):
     plain._predicting = False
     acc_plain, _ = _acceleration_plant_stop(robot, plain, w0, slope, v0)
     assert np.any(np.abs(acc_plain[1:]) > lim.a_max)
+
+
+def test_the_noise_free_stop_never_reaches_the_reserve(robot, monkeypatch):
+    """A noise-free panda-plant stop runs without ever calling the reserve's cut (replaced
+    here by one that fails), so noise-free runs are unchanged."""
+    def fail(*_args, **_kwargs):
+        raise AssertionError("the reserve was reached without noise")
+    monkeypatch.setattr(BrakingBoxes, "_within_friction_reserve", fail)
+    rest = np.array([0.385, 0.437, 0.765, 0.321, 0.793, 0.655, 0.416])
+    out = _panda_stop(robot, 6, False, 0.3 * robot.limits.v_max[6], 0.1, 0.0, 3,
+                                 rest)
+    assert out is not None
+    _assert_panda_stop_within_limits(robot, out)

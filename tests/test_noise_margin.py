@@ -10,8 +10,13 @@ from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION
 from executor.disturbance import OBSERVER_TIME_CONSTANT_S, AccelerationObserver
 from executor.errors import SettingsError
 from executor.joint_control import BRAKE_HEADROOM, COMMAND_MARGIN, JointTorqueControl
-from executor.noise_margin import MARGIN_SIGMAS, noise_margins, observer_noise_std
-from executor.sensing import EncoderKalmanFilter, kalman_gain
+from executor.noise_margin import (
+    MARGIN_SIGMAS,
+    noise_margins,
+    observer_noise_std,
+    velocity_noise_std,
+)
+from executor.sensing import DEFICIT_STEP_STD, DeficitKalmanFilter, EncoderKalmanFilter, kalman_gain
 
 DT = 1e-3
 
@@ -194,8 +199,8 @@ def test_the_braking_narrowing_survives_a_torque_rate_cut(robot):
         if not keep_bounds:
             within = control._within_braking_boxes
 
-            def forgetting(u, dq):
-                cut = within(u, dq)
+            def forgetting(u, dq, q):
+                cut = within(u, dq, q)
                 control._brake_bounds = None
                 return cut
 
@@ -208,3 +213,21 @@ def test_the_braking_narrowing_survives_a_torque_rate_cut(robot):
     assert np.all(np.abs(u) <= expected * (1 + 1e-6))
     u_plain, _ = braked(False)
     assert np.any(np.abs(u_plain) > expected * (1 + 1e-3))
+
+
+@pytest.mark.parametrize("sigma", [1e-3, 3e-3])
+def test_the_velocity_error_std_is_the_simulated_one(sigma):
+    """:func:`velocity_noise_std` (the Lyapunov equation of the deficit filter's error) against
+    the real :class:`DeficitKalmanFilter` on joints held still, nothing acting (its prediction
+    is exact, so its velocity is all error), after its gains reached the steady ones."""
+    joints, n = 24, 6000
+    est = DeficitKalmanFilter(sigma, 2.0, DT, np.random.default_rng(1), n_joints=joints,
+                              deficit_step_std=DEFICIT_STEP_STD)
+    rest = [0.0] * joints
+    est.reset(rest, rest)
+    v = np.array([est.observe(rest, rest, rest)[1] for _ in range(n)])[1000:]
+    derived = velocity_noise_std(sigma, est.gain, DT)
+    assert np.std(v) == pytest.approx(derived, rel=0.05)
+    assert velocity_noise_std(0.0, est.gain, DT) == 0.0
+    with pytest.raises(SettingsError):
+        velocity_noise_std(sigma, est.gain, 0.0)

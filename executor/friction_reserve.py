@@ -1,0 +1,134 @@
+"""The friction's change between two steps, reserved in the braking jerk box under noise.
+
+The arm does ``a = c - w`` in a step: ``c`` the sent acceleration (``u + z``) acting in it,
+``w`` the deficit, of which the joint friction ``M^-1 tau_f(dq)`` is the part that changes
+fast (Gaz et al.'s law, :mod:`executor.plant_friction`, steep at rest: joint 7's slope over
+its effective inertia reaches ~290 1/s). Its jerk between the step ``c_{k-1}`` acts in and
+the next one is, per joint ``j`` (rad/s^2 per tick)::
+
+    (a_{k+1} - a_k)_j = (c_k - c_{k-1})_j - (w_{k+1} - w_k)_j
+    (w_{k+1} - w_k)_j = sum_i (M^-1)_ji (tau_f,i(v_i + a_i dt) - tau_f,i(v_i))
+                      = dt sum_i (M^-1)_ji s_i(xi_i) a_i        (mean value theorem)
+
+``a_i`` the acceleration of the step ``c_{k-1}`` acts in (rad/s^2), ``s_i = dtau_f,i/ddq >=
+0`` the law's slope (N m s/rad: the law is increasing) at some ``xi_i`` within that step's
+velocities. Sign convention: ``w`` is what the arm falls short of, so a positive change of
+``w`` pushes the executed jerk negative. With ``s_i`` in ``[0, s^_i]`` and ``a_i`` in
+``[u_i - m, u_i + m]`` (``u`` the previous command, ``m`` the observer's noise margin on the
+acceleration), the change lies in ``[-R+_j, R-_j]``::
+
+    R-_j = dt sum_i s^_i max(0, (M^-1)_ji (u_i - m), (M^-1)_ji (u_i + m))
+    R+_j = -dt sum_i s^_i min(0, (M^-1)_ji (u_i - m), (M^-1)_ji (u_i + m))
+
+so ``c_k - c_{k-1}`` kept within ``[-j dt + R-, j dt - R+]`` keeps the executed jerk within
+``+-j`` whatever the friction does (:meth:`executor.braking_box.BrakingBoxes.
+_within_friction_reserve`). On the joint itself (``(M^-1)_jj > 0``) the friction is a damper:
+it reduces ``|a_j|``, so only the side of the box that reduces ``|a_j|`` is narrowed, by
+``dt (M^-1)_jj s^_j |a_j|``. ``s^_i`` is the law's largest slope over the velocities the joint
+may have: the filter's estimate ``+- k sigma_v`` (its stationary velocity error,
+:func:`executor.noise_margin.velocity_noise_std`) widened by ``PREDICT_STEPS dt`` at the
+braking box's acceleration (the steps until the command acts). The slope is unimodal (largest
+at ``dq = -phi``, ``A alpha / 4``), so that maximum is the slope at the band's point nearest
+``-phi``; at speed it vanishes and the box is the plain one. Docs: docs/design.md, "Executor:
+brake", "The friction's jerk at rest".
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from executor.braking_box import PREDICT_STEPS
+from executor.noise_margin import MARGIN_SIGMAS, velocity_noise_std
+from executor.plant_friction import GazFriction
+
+
+def law_slope_bound(friction: GazFriction, low: Sequence[float], high: Sequence[float]
+                    ) -> list[float]:
+    """The law's largest slope ``dtau_f/ddq`` over ``[low_j, high_j]`` per joint (N m s/rad).
+
+    ``tau_f = A sigma(alpha (dq + phi)) - const`` with the logistic ``sigma``: its slope
+    ``A alpha sigma (1 - sigma)`` rises to ``A alpha / 4`` at ``dq = -phi`` and falls on
+    either side, so the maximum over an interval is at its point nearest ``-phi``.
+    """
+    out = []
+    for lo, hi, a, phi, alpha in zip(low, high, friction._a_list, friction._phi_list,
+                                     friction._alpha_list, strict=True):
+        v = min(max(-phi, lo), hi)
+        x = alpha * (v + phi)
+        # sigma (1 - sigma) = e^-|x| / (1 + e^-|x|)^2: no overflow at large |x|.
+        e = math.exp(-abs(x))
+        out.append(a * alpha * e / (1.0 + e) ** 2)
+    return out
+
+
+class FrictionReserve:
+    """The bounds ``R-``, ``R+`` of the module docstring for the braking jerk box.
+
+    Parameters
+    ----------
+    friction : GazFriction
+        The law the controller knows (the filter's, unscaled).
+    velocity_std : float
+        The filter's stationary velocity error std ``sigma_v`` (rad/s), >= 0.
+    sigmas : float
+        ``k``: how many ``sigma_v`` the velocity band spans on either side of the estimate.
+    dt : float
+        Control period (s).
+    """
+
+    def __init__(self, friction: GazFriction, velocity_std: float, sigmas: float,
+                 dt: float) -> None:
+        if not (velocity_std >= 0 and sigmas >= 0 and dt > 0):
+            raise ValueError(f"need velocity_std >= 0, sigmas >= 0 and dt > 0, got "
+                             f"{velocity_std}, {sigmas}, {dt}")
+        self.friction, self.dt = friction, float(dt)
+        self.band = float(sigmas) * float(velocity_std)
+
+    def bounds(self, inverse_inertia: np.ndarray, dq: Sequence[float], u: Sequence[float],
+               margin: float, a_box: Sequence[float]) -> tuple[list[float], list[float]]:
+        """``(R-, R+)`` per joint (rad/s^2 per tick, both >= 0).
+
+        Parameters
+        ----------
+        inverse_inertia : numpy.ndarray, shape (n, n)
+            The model's ``M(q)^-1`` (1/(kg m^2)), symmetric.
+        dq : sequence of float
+            The filter's velocity (rad/s).
+        u : sequence of float
+            The previous command (rad/s^2): the acceleration of the step it acts in, up to
+            ``margin`` (rad/s^2, >= 0).
+        a_box : sequence of float
+            The braking box's acceleration bound per joint (rad/s^2): how fast the velocity
+            may move over the steps until the command acts.
+        """
+        reach = PREDICT_STEPS * self.dt
+        band = self.band
+        low = [v - band - reach * a for v, a in zip(dq, a_box, strict=True)]
+        high = [v + band + reach * a for v, a in zip(dq, a_box, strict=True)]
+        slope = np.array(law_slope_bound(self.friction, low, high))
+        u = np.asarray(u, dtype=float)
+        # Per (j, i): the two ends of (M^-1)_ji s^_i a_i over a_i in [u_i - m, u_i + m].
+        ends_lo = inverse_inertia * (slope * (u - margin))
+        ends_hi = inverse_inertia * (slope * (u + margin))
+        dt = self.dt
+        r_minus = dt * np.maximum(0.0, np.maximum(ends_lo, ends_hi)).sum(axis=1)
+        r_plus = -dt * np.minimum(0.0, np.minimum(ends_lo, ends_hi)).sum(axis=1)
+        return r_minus.tolist(), r_plus.tolist()
+
+
+def friction_reserve_for(source, dt: float) -> FrictionReserve | None:
+    """The reserve for an observer's ``source`` (:class:`executor.deficit_sensing.
+    DeficitSensing`: its law and its filter's stationary velocity error over ``dt`` (s), at
+    :data:`executor.noise_margin.MARGIN_SIGMAS`); None without one (noise-free sensing, or
+    an observer differencing the velocity)."""
+    estimator = getattr(source, "estimator", None)
+    if estimator is None or len(getattr(estimator, "gain", ())) != 3:
+        return None
+    std = velocity_noise_std(estimator.noise_std, estimator.gain, dt)
+    return FrictionReserve(source.friction, std, MARGIN_SIGMAS, dt)
+
+
+__all__ = ["FrictionReserve", "friction_reserve_for", "law_slope_bound"]
