@@ -64,10 +64,11 @@ class BrakingBoxes:
         ``M(q)^-1``; its derivation in :mod:`executor.friction_reserve`); then the arm's jerk
         ``(c_k - c_{k-1}) - (w_{k+1} - w_k)`` keeps the box whatever the friction does.
         ``z_next`` is the observer's next estimate (its low-pass step on the filter's
-        deficit), ``c_prev`` the last sent acceleration. Where that interval and the
-        acceleration bounds (``[-a, a]`` and ``lo``, ``hi``) do not meet, the acceleration
-        bound nearer is kept. Whether any was cut; the bounds on ``u`` are intersected into
-        ``lo``, ``hi`` (rad/s^2)."""
+        deficit, before its bound on ``M z``, which scales it back only where the compensating
+        torque exceeds that bound), ``c_prev`` the last sent acceleration. Where that
+        interval and the acceleration bounds (``[-a, a]`` and ``lo``, ``hi``) do not meet,
+        the acceleration bound nearer is kept. Whether any was cut; the bounds on ``u`` are
+        intersected into ``lo``, ``hi`` (rad/s^2)."""
         obs = self.observer
         beta = obs.smoothing
         r_minus, r_plus = self.friction_reserve.bounds(

@@ -122,8 +122,8 @@ def velocity_noise_std(noise_std: float, gain: tuple[float, float, float], dt: f
                        ) -> float:
     """Stationary std of the velocity error of :class:`executor.sensing.DeficitKalmanFilter`
     on pure encoder noise (rad/s): ``sqrt(S_dq,dq)`` of ``e_k = (I - K H) F e_{k-1} + K n_k``
-    (errors after the update, the linear filter; the friction law's slope in its prediction
-    is not in it: measured beside it, docs/design.md, "The friction's jerk at rest").
+    (errors after the update, the linear filter: the friction law's slope in its prediction
+    is not in it; docs/design.md, "The friction's jerk at rest").
 
     Raises
     ------
