@@ -74,7 +74,9 @@ CHUNK_TICKS = 4096
 _ZERO3 = (0.0, 0.0, 0.0)
 _QP_STATUS = {"qp_infeasible": QP_INFEASIBLE, "qp_error": QP_FAILED}
 _array = np.array
-_forward_kinematics, _frame_placement = pin.forwardKinematics, pin.updateFramePlacement
+# The chain and every frame in one call: in the loop cheaper than the chain, then the TCP frame
+# (one Pinocchio call, no placement object; bench/loop_parts_bench.py), the same placement.
+_frames_forward_kinematics = pin.framesForwardKinematics
 
 
 @dataclass(slots=True)
@@ -175,7 +177,7 @@ class ControlLoop:
         self.brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, dt,
                                 None if observer is None else BRAKE_FLOOR)
         self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
-        self._model, self._data, self._tcp = robot.model, robot.data, robot.tcp_frame_id
+        self._model, self._data = robot.model, robot.data
         # A view of the TCP placement's translation in the model's data, made once (making
         # it costs more than the frame update that fills it).
         self._tcp_position = robot.data.oMf[robot.tcp_frame_id].translation
@@ -316,8 +318,7 @@ class ControlLoop:
         """Stop the arm on what the new state shows: watchdog, contacts, a signal."""
         if state.phase == STOP:
             return
-        _forward_kinematics(self._model, self._data, _array(state.q))
-        _frame_placement(self._model, self._data, self._tcp)
+        _frames_forward_kinematics(self._model, self._data, _array(state.q))
         tcp = self._tcp_position.tolist()
         detected = self.watchdog.check(tcp, target[0], state.q, state.dq)
         if detected is None and self.collisions is not None:

@@ -9,6 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pandas as pd
+import pinocchio as pin
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -256,3 +257,31 @@ def test_watchdog_stop_bound_covers_the_brake(robot, joint, speed, acc):
 def test_fault_kinds_are_checked():
     with pytest.raises(ValueError, match="unknown fault"):
         Fault("gremlins", "?", 0)
+
+
+@pytest.mark.parametrize("noise", [0.0, 1e-3])
+def test_the_watchdog_sees_the_tcp_of_the_known_state_every_tick(robot, monkeypatch, noise):
+    """The loop's one kinematics call (the chain and all frames) gives the watchdog the TCP of
+    the state the controller knows, every tick, to the bit of the chain then the TCP frame
+    alone (Pinocchio's other path, on data of its own)."""
+    seen = []
+    check = Watchdog.check
+
+    def spy(self, tcp_pos, shaped_pos, q, dq):
+        seen.append((list(tcp_pos), list(q)))
+        return check(self, tcp_pos, shaped_pos, q, dq)
+
+    monkeypatch.setattr(Watchdog, "check", spy)
+    settings = replace(QUICK, measurement_noise_std=noise, seed=3)
+    result = execute(short_plan(), settings, robot=robot)
+    assert result.status == "ok" and len(seen) == result.summary["n_ticks"]
+    model = robot.model
+    data = model.createData()
+    q_est, q_true = result.log["q_est"], result.log["q"]
+    for i, (tcp, q) in enumerate(seen):
+        if i + 1 < len(seen):  # checked after the step: the next row's estimate
+            assert q == q_est[i + 1].tolist()
+            assert (q != q_true[i + 1].tolist()) == (noise > 0)
+        pin.forwardKinematics(model, data, np.array(q))
+        placement = pin.updateFramePlacement(model, data, robot.tcp_frame_id)
+        assert tcp == placement.translation.tolist()
