@@ -373,18 +373,22 @@ def test_brake_on_the_realistic_plant_at_three_milliradians_on_the_wrist(robot):
 
 
 @pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="open: a stop at the full limits under noise has no bound on the "
-                          "observer's residual (docs/design.md, 'Executor: brake', 'The "
-                          "friction's jerk at rest')")
+                   reason="open: at the full limits under noise the observer's residual "
+                          "(joint 3's friction near rest through the coaxial coupling) is "
+                          "bounded by nothing the box reserves (docs/design.md, 'Executor: "
+                          "brake', 'The full limits under noise, diagnosed')")
 def test_brake_at_the_full_limits_under_noise_on_the_first_joint(robot):
     """Joint 1 braked toward its lower limit from half its speed limit, from where the
     watchdog lets the estimate through, 0.5 mrad of noise, the other joints mid-range: a stop
     at the full limits (the limit is near), found by the test above once it drew 3 mrad too.
     Joint 1's command sits at its box (14.48 rad/s^2) with ``z`` = -7.1 while the arm does
     15.27: the observer's residual is 0.8 rad/s^2 where the margin reserves 0.22, 1.018 x the
-    acceleration limit (1.017 x without the friction reserve; noise-free the watchdog does not
-    let this state through). The narrowing by ``|z|`` is for stops below the full limits and
-    the predicted box is noise-free only. A strict xfail: it fails the day this is bounded."""
+    acceleration limit (1.017 x without the friction reserve). The full limits are the floor
+    check's choice (noise-free too, 2 mrad inside the watchdog's bound: 0.981 x with the
+    predicted box), not the estimate's error; the residual is joint 3's friction near rest
+    reaching joint 1 through ``(M^-1)_13`` = -26.8 1/(kg m^2) (joints 1 and 3 coaxial), read at
+    the estimated velocity and late. The narrowing by ``|z|`` is for stops below the full limits
+    and the predicted box is noise-free only. A strict xfail: it fails the day this is bounded."""
     out = _panda_stop(robot, 0, False, 0.5 * robot.limits.v_max[0], 0.0, 5e-4, 0,
                       np.full(7, 0.5))
     assert out is not None
