@@ -25,8 +25,11 @@ XVFB_RUN := /usr/bin/xvfb-run
 $(XVFB_RUN):
 	if [ "$$(id -u)" = 0 ]; then apt-get update -qq && apt-get install -y -qq xvfb; else sudo apt-get update -qq && sudo apt-get install -y -qq xvfb; fi
 
+# One test worker process per core (pytest-xdist); tests marked with one xdist_group run in one
+# worker, one after the other (tests/conftest.py, docs/design.md "The test suite's run time").
+TEST_JOBS ?= auto
 test: $(STAMP) $(XVFB_RUN)
-	MPLBACKEND=Agg $(BIN)/python -m pytest -q
+	MPLBACKEND=Agg $(BIN)/python -m pytest -q -n $(TEST_JOBS) --dist loadgroup
 
 bench: $(STAMP)
 	@for f in bench/*_bench.py; do echo "== $$f"; MPLBACKEND=Agg $(BIN)/python $$f || exit 1; done

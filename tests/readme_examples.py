@@ -21,7 +21,13 @@ How an example is run follows from what it is (:func:`plan`):
   ``execute(``) is marked slow: ``make test`` runs it, ``pytest -m "not slow"`` leaves it out;
 - size options that make a command take minutes are shrunk (:data:`SHRINK`); the full-size
   command is then listed as skipped by design, with the reason, beside the shrunk one;
-- ``pytest`` itself (``make test``) is skipped by design: it is the suite running this.
+- ``pytest`` itself (``make test``) is skipped by design: it is the suite running this;
+- a command that is an earlier one again (the same arguments once parsed, e.g. a ``make``
+  recipe line and the same command shown later with its default ``--out``) is not run twice:
+  its test checks the earlier run's result and its own outputs (:func:`_same_command`).
+
+Examples linked by what they need or repeat form one chain (:func:`chains`); chains are
+independent, so the suite may run them in different worker processes.
 """
 
 from __future__ import annotations
@@ -77,6 +83,8 @@ class Example:
         The exit status the README says the command ends with (0 unless it says otherwise).
     needs : tuple of int
         Indices of earlier examples that write what it reads.
+    same_as : int or None
+        Index of an earlier example that is the same command (run once, checked twice).
     """
 
     kind: str
@@ -90,6 +98,7 @@ class Example:
     outputs: tuple[str, ...] = ()
     needs: tuple[int, ...] = field(default=())
     exit_status: int = 0
+    same_as: int | None = None
 
     @property
     def label(self) -> str:
@@ -201,8 +210,52 @@ def plan(found: list[Example]) -> list[Example]:
                                                            f"{why}; run with reduced sizes"))
             ready = replace(ready, argv=shrunk, text=f"{shlex.join(shrunk)}  (reduced sizes)",
                             written="")
-        planned.append(ready)
+        # The same command again, unless an example between the two rewrote what it reads.
+        same = [i for i, e in enumerate(planned) if e.kind == "shell" and not e.skip
+                and e.same_as is None and _same_command(e, ready)
+                and all(n < i or planned[n].same_as is not None for n in ready.needs)]
+        planned.append(replace(ready, same_as=same[0]) if same else ready)
     return planned
+
+
+def _same_command(a: Example, b: Example) -> bool:
+    """Whether ``a`` and ``b`` run the same command: equal environments (the test always sets
+    ``MPLBACKEND=Agg``) and equal argument lists, or, for ``python -m scenarios``, equal
+    arguments once parsed (an option written out at its default is the same command)."""
+    def env(e: Example) -> dict[str, str]:
+        return {"MPLBACKEND": "Agg", **dict(e.env)}
+
+    if env(a) != env(b) or a.exit_status != b.exit_status or a.argv[0] != b.argv[0]:
+        return False
+    if a.argv == b.argv:
+        return True
+    if not all(e.argv[1:3] == ("-m", "scenarios") for e in (a, b)):
+        return False
+    from scenarios.cli.app import build_parser
+
+    parser = build_parser()
+    try:
+        return vars(parser.parse_args(a.argv[3:])) == vars(parser.parse_args(b.argv[3:]))
+    except SystemExit:  # bad input: compared as written only
+        return False
+
+
+def chains(found: list[Example]) -> list[int]:
+    """For each example, the index of the first example of its chain: the examples linked to it
+    by ``needs`` or ``same_as``, directly or through others."""
+    root = list(range(len(found)))
+
+    def find(i: int) -> int:
+        while root[i] != i:
+            i = root[i]
+        return i
+
+    for i, example in enumerate(found):
+        links = example.needs + (() if example.same_as is None else (example.same_as,))
+        for j in links:
+            a, b = sorted((find(i), find(j)))
+            root[b] = a
+    return [find(i) for i in range(len(found))]
 
 
 def _shrink(argv: tuple[str, ...]) -> tuple[tuple[str, ...], str]:

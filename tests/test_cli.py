@@ -162,6 +162,7 @@ def test_subcommands_from_outside_get_the_same_contract(capsys, tmp_path):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("processes")  # see tests/conftest.py
 def test_sigint_brakes_the_arm_then_writes_the_whole_log(tmp_path):
     out = tmp_path / "run"
     env = dict(os.environ, MPLBACKEND="Agg")

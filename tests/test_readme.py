@@ -19,9 +19,10 @@ from pathlib import Path
 
 import pytest
 
-from tests.readme_examples import PYTHONS, ROOT, Example, examples
+from tests.readme_examples import PYTHONS, ROOT, Example, chains, examples
 
 EXAMPLES = examples()
+CHAINS = chains(EXAMPLES)
 _IGNORED = shutil.ignore_patterns(".git", ".venv", "runs", "__pycache__", ".pytest_cache",
                                   ".ruff_cache", ".hypothesis", "*.egg-info", "*.db")
 
@@ -46,8 +47,11 @@ class Runner:
             return
         self.done[index] = "did not finish"
         example = EXAMPLES[index]
-        self.done[index] = (self._python(example) if example.kind == "python"
-                            else self._command(example))
+        if example.same_as is not None:
+            self.done[index] = self._repeated(example)
+        else:
+            self.done[index] = (self._python(example) if example.kind == "python"
+                                else self._command(example))
         if self.done[index]:
             pytest.fail(self.done[index])
 
@@ -65,6 +69,16 @@ class Runner:
         if example.exit_status == 2:  # bad input: nothing may be written
             written = [out for out in example.outputs if (self.workdir / out).exists()]
             return f"{example.text}: bad input, yet wrote {written}" if written else ""
+        missing = [out for out in example.outputs if not _written(self.workdir / out)]
+        return f"{example.text}: wrote nothing at {missing}" if missing else ""
+
+    def _repeated(self, example: Example) -> str:
+        """An earlier example's command again: its result, then this one's outputs."""
+        earlier = example.same_as
+        if earlier not in self.done:
+            self.run(earlier)
+        if self.done[earlier]:
+            return f"the same command as {EXAMPLES[earlier].label}, which failed"
         missing = [out for out in example.outputs if not _written(self.workdir / out)]
         return f"{example.text}: wrote nothing at {missing}" if missing else ""
 
@@ -93,7 +107,11 @@ def runner(tmp_path_factory) -> Runner:
 
 
 def _param(index: int, example: Example):
-    marks = [pytest.mark.slow] if example.slow else []
+    # One chain of examples (what needs what) in one worker process under pytest-xdist: its
+    # examples share a working copy; independent chains run side by side.
+    marks = [pytest.mark.xdist_group(f"readme-{CHAINS[index]}")]
+    if example.slow:
+        marks.append(pytest.mark.slow)
     if example.skip:
         marks.append(pytest.mark.skip(reason=example.skip))
     return pytest.param(index, marks=marks, id=example.label)
@@ -151,3 +169,21 @@ y = x + 1
     assert reduced.argv[reduced.argv.index("--execute") + 1] == "1" and not reduced.skip
     assert reduced.argv[reduced.argv.index("--samples") + 1] == "50"
     assert (first.kind, second.kind, second.needs) == ("python", "python", (found.index(first),))
+    # A command shown again (as written, or with an option at its default) runs once and is
+    # checked twice; after an example that rewrote what it reads it runs again.
+    again = tmp_path / "AGAIN.md"
+    again.write_text("""```bash
+.venv/bin/python -m executor track plans/circle.csv --out runs/c
+.venv/bin/python -m scenarios render runs/c --out runs/c.gif
+.venv/bin/python -m scenarios render runs/c --out runs/c.gif
+.venv/bin/python -m executor track plans/table_touch.csv --out runs/c
+.venv/bin/python -m scenarios render runs/c --out runs/c.gif
+.venv/bin/python -m scenarios quickstart --out runs/quickstart
+.venv/bin/python -m scenarios quickstart
+.venv/bin/python -m scenarios quickstart --out runs/q2
+```
+""")
+    found = examples(again)
+    assert [e.same_as for e in found] == [None, None, 1, None, None, None, 5, None]
+    assert [e.needs for e in found] == [(), (0,), (0,), (), (0, 3), (), (), ()]
+    assert chains(found) == [0, 0, 0, 0, 0, 5, 5, 7]

@@ -87,6 +87,7 @@ def test_joblib_two_jobs_matches_direct_execution(plans, reference):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("processes")  # see tests/conftest.py
 def test_ray_backend_matches_direct_execution(plans, reference):
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,

@@ -56,6 +56,7 @@ def _batch(plans: list[Path], out: Path, *extra: str, env: dict | None = None,
                           timeout=300)
 
 
+@pytest.mark.xdist_group("processes")  # see tests/conftest.py
 def test_a_sigkilled_worker_costs_only_its_item(tmp_path):
     plans = _plans(tmp_path / "plans", ["a", "b", "KILL", "c", "d"])
     out = tmp_path / "batch"
@@ -99,6 +100,7 @@ def test_batch_folder_rules(tmp_path, capsys):
     assert (out / "batch.csv").read_text() == first
 
 
+@pytest.mark.xdist_group("processes")  # see tests/conftest.py
 def test_a_killed_batch_leaves_the_earlier_one_intact(tmp_path):
     plans = _plans(tmp_path / "plans", ["a", "b", "c", "d"])
     out = tmp_path / "batch"
@@ -121,6 +123,7 @@ def test_a_killed_batch_leaves_the_earlier_one_intact(tmp_path):
 
 
 @pytest.mark.parametrize("backend", ["joblib", "ray"])
+@pytest.mark.xdist_group("processes")  # see tests/conftest.py
 def test_sigint_brakes_the_running_items_and_writes_the_table(tmp_path, backend):
     if backend == "ray":
         pytest.importorskip("ray")

@@ -286,6 +286,7 @@ def test_storage_passwords_are_masked_in_messages():
     assert redacted("sqlite:///runs/tune/study.db") == "sqlite:///runs/tune/study.db"
 
 
+@pytest.mark.xdist_group("processes")  # see tests/conftest.py
 def test_sigint_fails_the_running_trial_writes_the_report_and_exits_1(tmp_path):
     # A plan long enough (20 s, seconds of computing) that the first trial is still running
     # a second after the study was created.
