@@ -77,7 +77,8 @@ def test_bad_inputs_found_later_are_exit_2_with_a_message(capsys, tmp_path, days
     t0 = time.perf_counter()
     code, _, err = run_main(["track", str(days_long_plan), "--out", str(tmp_path / "days")],
                             capsys)
-    assert code == 2 and "max_plan_duration_s" in err and time.perf_counter() - t0 < 1.0
+    # At once: no per-tick work on its 2.6e8 ticks (see tests/test_settings.py for the bound).
+    assert code == 2 and "max_plan_duration_s" in err and time.perf_counter() - t0 < 5.0
     bad = tmp_path / "bad.csv"
     bad.write_text("t,x,y,z\n0,0.4,0,0.4\n0,0.4,0,0.4\n")
     code, _, err = run_main(["track", str(bad), "--out", str(tmp_path / "bad")], capsys)

@@ -69,7 +69,10 @@ def test_a_two_point_plan_lasting_days_is_refused_at_once_without_allocating(rob
     elapsed = time.perf_counter() - t0
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
-    assert elapsed < 0.5 and peak < 5e6
+    # Refused before any per-tick work: the plan has 2.6e8 ticks at 1 kHz, so even one
+    # operation per tick takes far longer than this bound, which is loose enough for a test
+    # worker sharing a loaded core (tens of milliseconds measured there).
+    assert elapsed < 5.0 and peak < 5e6
     assert not (tmp_path / "run").exists()  # refused before the folder was touched
 
 
