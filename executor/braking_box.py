@@ -7,6 +7,10 @@ the acceleration, jerk and velocity boxes (docs/design.md, "Executor: brake"):
 - a stop below the full limits: to the braking box narrowed by the observer's ``|z|`` on both
   sides, never below :data:`executor.brake.BRAKE_FLOOR` of the limits, so that what is sent,
   ``u + z``, stays in the box (:meth:`BrakingBoxes._within_sent_box`);
+- under noise at the full limits: so that the acceleration the arm is predicted to do,
+  ``u + z_next - w^``, stays in the box less a bound of the friction's deficit's distance from
+  the one read at the estimate, never below :data:`executor.brake.BRAKE_FRACTION` of the limits
+  (:meth:`BrakingBoxes._within_deficit_reserve`);
 - noise-free, at any fraction: so that the acceleration the arm is predicted to do, from the
   deficit it met in the step just measured, stays within the braking box and the jerk box
   (:meth:`BrakingBoxes._within_predicted_box`);
@@ -29,6 +33,8 @@ from collections.abc import Sequence
 import numpy as np
 import pinocchio as pin
 
+from executor.brake import BRAKE_FRACTION
+
 #: Steps between the deficit last measured and the step a command acts in (the measured step,
 #: then the interface's period of delay): how far the noise-free brake extrapolates it.
 PREDICT_STEPS = 2
@@ -40,7 +46,8 @@ class BrakingBoxes:
     def _within_braking_boxes(self, u: list[float], dq: Sequence[float],
                               q: Sequence[float]) -> bool:
         """While braking with an observer: the cuts of :meth:`_within_sent_box` (a stop below
-        the full limits) and, noise-free, then :meth:`_within_predicted_box` (under noise
+        the full limits; at the full limits under noise :meth:`_within_deficit_reserve`) and,
+        noise-free, then :meth:`_within_predicted_box` (under noise
         :meth:`_within_friction_reserve`), on ``u`` (rad/s^2, in place) at the estimated state
         ``q``, ``dq`` (rad, rad/s); whether any was cut. The bounds of ``u`` they amount to
         are kept in ``_brake_bounds`` for the torque QP of the same tick, so that a torque or
@@ -48,6 +55,8 @@ class BrakingBoxes:
         n = len(u)
         lo, hi = [-math.inf] * n, [math.inf] * n
         cut = self._narrowing and self._within_sent_box(u, lo, hi)
+        if not self._narrowing and not self._predicting and self.friction_reserve is not None:
+            cut = self._within_deficit_reserve(u, q, dq, lo, hi) or cut
         if self._predicting:
             cut = self._within_predicted_box(u, dq, lo, hi) or cut
         elif self.friction_reserve is not None:
@@ -88,6 +97,42 @@ class BrakingBoxes:
                 bottom = top = a_hi
             else:
                 bottom, top = max(bottom, a_lo), min(top, a_hi)
+            if x > top:
+                u[j], cut = top, True
+            elif x < bottom:
+                u[j], cut = bottom, True
+            lo[j], hi[j] = bottom, top
+        return cut
+
+    def _within_deficit_reserve(self, u: list[float], q: Sequence[float],
+                                dq: Sequence[float], lo: list[float], hi: list[float]) -> bool:
+        """At the full limits under noise: cut ``u`` (in place) so that the acceleration the
+        arm is predicted to do, ``u + z_next - w^`` (``w^`` the filter's deficit, ``z_next``
+        the observer's next estimate, rad/s^2), stays within the box ``a`` less the bound
+        ``B`` of the friction's deficit's distance from ``w^``
+        (:meth:`executor.friction_reserve.FrictionReserve.deficit_bound`), never below
+        :data:`executor.brake.BRAKE_FRACTION` of the limits: the friction's change the
+        observer follows late is reserved, and the stop keeps at least the fraction the
+        watchdog's reach is for. Where that interval and ``lo``, ``hi`` do not meet, the
+        bound nearer is kept. Whether any was cut; the bounds are intersected into ``lo``,
+        ``hi`` (rad/s^2). Docs: docs/design.md, "The full limits under noise"."""
+        obs = self.observer
+        beta = obs.smoothing
+        bound = self.friction_reserve.deficit_bound(self._inverse_inertia(q), dq,
+                                                    self._sent_box)
+        cut = False
+        for j, (x, a, limit, zj, wj, bj) in enumerate(zip(
+                u, self._sent_box, self._limits_a.tolist(), obs.z, obs.source.deficit, bound,
+                strict=True)):
+            top = a - bj
+            floor = BRAKE_FRACTION * limit
+            if top < floor:
+                top = floor if floor < a else a
+            d = zj + beta * (wj - zj) - wj           # predicted acceleration = u + d
+            low, high = -top - d, top - d
+            bottom, top = max(lo[j], low), min(hi[j], high)
+            if bottom > top:  # the reserve's interval beyond lo, hi: keep the bound nearer
+                bottom = top = hi[j] if low > hi[j] else lo[j]
             if x > top:
                 u[j], cut = top, True
             elif x < bottom:

@@ -3,7 +3,8 @@
 A fault is a result, not an exception: the loop raises :class:`Fault` only internally, brakes
 the arm and reports the fault's kind (one of :data:`executor.status.FAULTS`) as the run's
 status. The watchdog sees what the controller sees (the estimated state), so measurement noise
-alone does not trip it.
+alone does not trip it; under noise its stop check is on the worst true state within three of
+the estimate's error stds (:class:`Watchdog`).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from collections.abc import Sequence
 from controllers.errors import InvalidConfigurationError, QPError, QPInfeasibleError
 from controllers.panda_description import PandaLimits
 from executor.errors import ExecutorError, ShapingError
+from executor.noise_margin import MARGIN_SIGMAS
 from executor.status import FAULTS, INTERRUPTED
 
 
@@ -57,6 +59,19 @@ class Watchdog:
     A fault is raised when ``q + sign(v) d(v)`` lies beyond a limit, so that from every state
     the watchdog passes the brake stops inside the limits at its fraction of them.
 
+    Under encoder noise ``q``, ``v`` are the filter's estimate, and the true state may lie
+    ``k sigma_q`` (rad) and ``k sigma_v`` (rad/s) from it (``k`` = ``sigmas``, the filter's
+    stationary error stds, :func:`executor.noise_margin.estimate_noise_std`). The check is then
+    on the worst true state toward either limit: with ``s(x) = x |x| / (2 a_b) + x (dt + t_r +
+    a_max t_r / a_b)`` (increasing, ``sign(x) d(|x|)`` less the constant), a fault when
+
+    ``q + k sigma_q + s(v + k sigma_v) > q_max - a_max^2 t_r^2 / (2 a_b)`` or
+    ``q - k sigma_q + s(v - k sigma_v) < q_min + a_max^2 t_r^2 / (2 a_b)``,
+
+    toward the limit the joint moves to ``q + sign(v) (k sigma_q + d(|v| + k sigma_v))``. With
+    both stds 0 it is the noise-free check, the same operations (docs/design.md, "Executor:
+    brake", "The full limits under noise").
+
     Parameters
     ----------
     limits : PandaLimits
@@ -66,10 +81,21 @@ class Watchdog:
         Control period (s).
     brake_fraction : float
         The brake's fraction ``f`` of the acceleration and jerk limits, in (0, 1].
+    position_std, velocity_std : float
+        The estimate's error stds ``sigma_q`` (rad) and ``sigma_v`` (rad/s), >= 0; 0 for
+        noise-free sensing.
+    sigmas : float
+        ``k``, how many stds the true state may lie from the estimate.
     """
 
     def __init__(self, limits: PandaLimits, max_tracking_error_m: float, dt: float,
-                 brake_fraction: float = 1.0) -> None:
+                 brake_fraction: float = 1.0, position_std: float = 0.0,
+                 velocity_std: float = 0.0, sigmas: float = MARGIN_SIGMAS) -> None:
+        if not (position_std >= 0 and velocity_std >= 0 and sigmas >= 0):
+            raise ValueError(f"need position_std, velocity_std, sigmas >= 0, got "
+                             f"{position_std}, {velocity_std}, {sigmas}")
+        self._mq, self._mv = sigmas * position_std, sigmas * velocity_std
+        self._widened = self._mq > 0.0 or self._mv > 0.0
         self.limits = limits
         self.max_error = max_tracking_error_m
         self.max_error_sq = max_tracking_error_m**2
@@ -85,8 +111,14 @@ class Watchdog:
         self._slack = slack.tolist()
 
     def stop_position(self, j: int, q: float, dq: float) -> float:
-        """Where joint ``j`` at ``q`` (rad) moving at ``dq`` (rad/s) is bounded to stop (rad)."""
+        """Where joint ``j`` estimated at ``q`` (rad) moving at ``dq`` (rad/s) is bounded to
+        stop toward the side it moves to, from the worst true state (rad):
+        ``q + sign(dq) (k sigma_q + d(|dq| + k sigma_v))``."""
         inv_two_a, lead, _, _ = self._joints[j]
+        if self._widened:
+            v = abs(dq) + self._mv
+            return q + math.copysign(self._mq + v * v * inv_two_a + v * lead + self._slack[j],
+                                     dq)
         return q + dq * abs(dq) * inv_two_a + dq * lead + math.copysign(self._slack[j], dq)
 
     def check(self, tcp_pos: Sequence[float], shaped_pos: Sequence[float],
@@ -109,9 +141,17 @@ class Watchdog:
                     f"{1e3 * self.max_error:.1f} mm: the target is out of reach",
                     {"tracking_error_m": error})
         joints = zip(q, dq, self._joints, strict=True)
+        mq, mv = self._mq, self._mv
+        widened = self._widened
         for j, (qj, vj, (inv_two_a, lead, lower, upper)) in enumerate(joints):
-            stop = qj + vj * abs(vj) * inv_two_a + vj * lead
-            if stop > upper or stop < lower:
+            if widened:
+                hi, lo = vj + mv, vj - mv
+                tripped = (qj + mq + hi * abs(hi) * inv_two_a + hi * lead > upper
+                           or qj - mq + lo * abs(lo) * inv_two_a + lo * lead < lower)
+            else:
+                stop = qj + vj * abs(vj) * inv_two_a + vj * lead
+                tripped = stop > upper or stop < lower
+            if tripped:
                 lim = self.limits
                 return ("joint_limit", f"joint {j + 1} at {qj:.4f} rad moving {vj:.3f} rad/s "
                         f"could not stop within its limits [{lim.q_min[j]:.4f}, "

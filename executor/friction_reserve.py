@@ -104,11 +104,7 @@ class FrictionReserve:
             The braking box's acceleration bound per joint (rad/s^2): how fast the velocity
             may move over the steps until the command acts.
         """
-        reach = PREDICT_STEPS * self.dt
-        band = self.band
-        low = [v - band - reach * a for v, a in zip(dq, a_box, strict=True)]
-        high = [v + band + reach * a for v, a in zip(dq, a_box, strict=True)]
-        slope = np.array(law_slope_bound(self.friction, low, high))
+        slope = self._slopes(dq, a_box)
         u = np.asarray(u, dtype=float)
         # Per (j, i): the two ends of (M^-1)_ji s^_i a_i over a_i in [u_i - m, u_i + m].
         ends_lo = inverse_inertia * (slope * (u - margin))
@@ -117,6 +113,41 @@ class FrictionReserve:
         r_minus = dt * np.maximum(0.0, np.maximum(ends_lo, ends_hi)).sum(axis=1)
         r_plus = -dt * np.minimum(0.0, np.minimum(ends_lo, ends_hi)).sum(axis=1)
         return r_minus.tolist(), r_plus.tolist()
+
+
+    def _slopes(self, dq: Sequence[float], a_box: Sequence[float]) -> np.ndarray:
+        """``s^_i`` (N m s/rad): the law's largest slope over ``dq_i +- (band + PREDICT_STEPS
+        dt a_i)``."""
+        reach = PREDICT_STEPS * self.dt
+        band = self.band
+        low = [v - band - reach * a for v, a in zip(dq, a_box, strict=True)]
+        high = [v + band + reach * a for v, a in zip(dq, a_box, strict=True)]
+        return np.array(law_slope_bound(self.friction, low, high))
+
+    def deficit_bound(self, inverse_inertia: np.ndarray, dq: Sequence[float],
+                      a_box: Sequence[float]) -> list[float]:
+        """How far the friction's deficit in the step a command acts in may lie from the one
+        read at the estimate, per joint (rad/s^2):
+
+        ``B_j = sum_i |(M^-1)_ji| s^_i (k sigma_v + PREDICT_STEPS dt a_i)``
+
+        (mean value theorem: the true velocity lies within ``k sigma_v`` of the estimate and
+        moves by at most ``PREDICT_STEPS dt a_i`` until the command acts; ``s^_i`` the law's
+        largest slope over that band). Reserved by the brake at the full limits
+        (:meth:`executor.braking_box.BrakingBoxes._within_deficit_reserve`).
+
+        Parameters
+        ----------
+        inverse_inertia : numpy.ndarray, shape (n, n)
+            The model's ``M(q)^-1`` (1/(kg m^2)).
+        dq : sequence of float
+            The filter's velocity (rad/s).
+        a_box : sequence of float
+            The braking box's acceleration bound per joint (rad/s^2).
+        """
+        slope = self._slopes(dq, a_box)
+        spread = self.band + PREDICT_STEPS * self.dt * np.asarray(a_box, dtype=float)
+        return (np.abs(inverse_inertia) @ (slope * spread)).tolist()
 
 
 def friction_reserve_for(source, dt: float) -> FrictionReserve | None:

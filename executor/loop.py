@@ -47,7 +47,7 @@ from executor.interrupt import Interrupt
 
 # The per-tick fast path, tested equal to the plain class (docs/design.md, "Cost").
 from executor.joint_control_fused import FusedJointTorqueControl as JointTorqueControl
-from executor.noise_margin import noise_margins
+from executor.noise_margin import estimator_noise_std, noise_margins
 from executor.plant import Plant
 from executor.plants import controller_friction, controller_observer, controller_rate_limit
 from executor.prepare import HOLD_S, RunSetup
@@ -176,7 +176,8 @@ class ControlLoop:
         # brake").
         self.brake = JointBrake(lim.q_min, lim.q_max, lim.a_max, lim.j_max, dt,
                                 None if observer is None else BRAKE_FLOOR)
-        self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION)
+        self.watchdog = Watchdog(lim, settings.max_tracking_error_m, dt, BRAKE_FRACTION,
+                                 *estimator_noise_std(estimator, dt))  # trips on the worst state
         self._model, self._data = robot.model, robot.data
         # A view of the TCP placement's translation in the model's data, made once (making
         # it costs more than the frame update that fills it).

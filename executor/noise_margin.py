@@ -118,12 +118,14 @@ def _deficit_filter_noise_std(noise_std: float, gain: tuple[float, float, float]
     return math.sqrt(S[3, 3]), math.sqrt(rate_var)
 
 
-def velocity_noise_std(noise_std: float, gain: tuple[float, float, float], dt: float
-                       ) -> float:
-    """Stationary std of the velocity error of :class:`executor.sensing.DeficitKalmanFilter`
-    on pure encoder noise (rad/s): ``sqrt(S_dq,dq)`` of ``e_k = (I - K H) F e_{k-1} + K n_k``
-    (errors after the update, the linear filter: the friction law's slope in its prediction
-    is not in it; docs/design.md, "The friction's jerk at rest").
+def estimate_noise_std(noise_std: float, gain: tuple[float, ...], dt: float
+                       ) -> tuple[float, float]:
+    """Stationary stds of the filter's position and velocity errors on pure encoder noise,
+    ``(sqrt(S_qq) (rad), sqrt(S_dq,dq) (rad/s))`` of ``e_k = (I - K H) F e_{k-1} + K n_k``
+    (errors after the update; ``F`` the constant-velocity model for a gain ``(k_q, k_dq)``,
+    :func:`executor.sensing.deficit_transition` for :class:`executor.sensing.
+    DeficitKalmanFilter`'s ``(k_q, k_dq, k_w)``; the linear filter: the friction law's slope in
+    its prediction is not in it; docs/design.md, "The friction's jerk at rest").
 
     Raises
     ------
@@ -133,12 +135,31 @@ def velocity_noise_std(noise_std: float, gain: tuple[float, float, float], dt: f
     if not (noise_std >= 0 and dt > 0):
         raise SettingsError(f"need noise_std >= 0 and dt > 0, got {noise_std}, {dt}")
     if noise_std == 0:
-        return 0.0
+        return 0.0, 0.0
     K = np.array([float(g) for g in gain])
-    E = (np.eye(3) - np.outer(K, [1.0, 0.0, 0.0])) @ deficit_transition(dt)
+    F = deficit_transition(dt) if len(K) == 3 else np.array([[1.0, dt], [0.0, 1.0]])
+    H = np.zeros(len(K))
+    H[0] = 1.0
+    E = (np.eye(len(K)) - np.outer(K, H)) @ F
     if np.max(np.abs(np.linalg.eigvals(E))) >= 1.0:
         raise SettingsError(f"the filter's gains {gain} leave its error dynamics unstable")
-    return math.sqrt(_stationary_covariance(E, noise_std**2 * np.outer(K, K))[1, 1])
+    S = _stationary_covariance(E, noise_std**2 * np.outer(K, K))
+    return math.sqrt(S[0, 0]), math.sqrt(S[1, 1])
+
+
+def velocity_noise_std(noise_std: float, gain: tuple[float, float, float], dt: float
+                       ) -> float:
+    """The velocity error's std of :func:`estimate_noise_std` (rad/s)."""
+    return estimate_noise_std(noise_std, gain, dt)[1]
+
+
+def estimator_noise_std(estimator, dt: float) -> tuple[float, float]:
+    """:func:`estimate_noise_std` of a :class:`executor.sensing.StateEstimator` (its
+    ``noise_std`` and ``gain``) over ``dt`` (s): ``(0, 0)`` for ideal sensing."""
+    gain, noise = getattr(estimator, "gain", None), getattr(estimator, "noise_std", 0.0)
+    if gain is None or noise == 0:
+        return 0.0, 0.0
+    return estimate_noise_std(noise, gain, dt)
 
 
 def _stationary_covariance(A: np.ndarray, Q: np.ndarray) -> np.ndarray:
@@ -172,4 +193,5 @@ def noise_margins(noise_std: float, gain: tuple[float, float] | None, time_const
     return sigmas * std, sigmas * rate_std / dt
 
 
-__all__ = ["MARGIN_SIGMAS", "noise_margins", "observer_noise_std", "velocity_noise_std"]
+__all__ = ["MARGIN_SIGMAS", "estimate_noise_std", "estimator_noise_std", "noise_margins",
+           "observer_noise_std", "velocity_noise_std"]

@@ -13,7 +13,7 @@ from executor.braking_box import BrakingBoxes
 from executor.deficit_sensing import DeficitSensing
 from executor.faults import Watchdog
 from executor.joint_control import JointTorqueControl
-from executor.noise_margin import noise_margins
+from executor.noise_margin import estimator_noise_std, noise_margins
 from executor.plants import (
     PLANT_GAINS,
     controller_deficit_step,
@@ -233,16 +233,17 @@ def _panda_stop(robot, j, upper, speed, gap, noise, seed, rest):
     ref_v = np.concatenate([np.minimum(np.arange(1, n_ramp + 1) * a_ramp * DT, speed),
                             np.full(n_cruise, speed)]) * sign
     travel = DT * np.cumsum(ref_v)
-    dog = Watchdog(lim, 0.02, DT, BRAKE_FRACTION)
+    estimator = make_estimator(noise, settings.estimator_accel_std, DT,
+                               np.random.default_rng(seed), 7,
+                               controller_deficit_step(settings))
+    # The loop's watchdog: under noise it trips on the worst true state the estimate allows.
+    dog = Watchdog(lim, 0.02, DT, BRAKE_FRACTION, *estimator_noise_std(estimator, DT))
     reach = abs(dog.stop_position(j, 0.0, speed))
     end = (lim.q_max[j] - reach - gap) if upper else (lim.q_min[j] + reach + gap)
     q0 = lim.q_min + rest * (lim.q_max - lim.q_min)
     q0[j] = end - travel[-1]
     if not lim.q_min[j] < q0[j] < lim.q_max[j]:
         return None
-    estimator = make_estimator(noise, settings.estimator_accel_std, DT,
-                               np.random.default_rng(seed), 7,
-                               controller_deficit_step(settings))
     observer = controller_observer(settings, robot, DT)
     margins = noise_margins(noise, getattr(estimator, "gain", None), observer.time_constant,
                             DT)
@@ -372,27 +373,22 @@ def test_brake_on_the_realistic_plant_at_three_milliradians_on_the_wrist(robot):
     _assert_panda_stop_within_limits(robot, out)
 
 
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="open: at the full limits under noise the observer's residual "
-                          "(joint 3's friction near rest through the coaxial coupling) is "
-                          "bounded by nothing the box reserves (docs/design.md, 'Executor: "
-                          "brake', 'The full limits under noise, diagnosed')")
-def test_brake_at_the_full_limits_under_noise_on_the_first_joint(robot):
+@pytest.mark.parametrize("noise", [5e-4, 3e-3])
+def test_brake_at_the_full_limits_under_noise_on_the_first_joint(robot, noise):
     """Joint 1 braked toward its lower limit from half its speed limit, from where the
-    watchdog lets the estimate through, 0.5 mrad of noise, the other joints mid-range: a stop
-    at the full limits (the limit is near), found by the test above once it drew 3 mrad too.
-    Joint 1's command sits at its box (14.48 rad/s^2) with ``z`` = -7.1 while the arm does
-    15.27: the observer's residual is 0.8 rad/s^2 where the margin reserves 0.22, 1.018 x the
-    acceleration limit (1.017 x without the friction reserve). The full limits are the floor
-    check's choice (noise-free too, 2 mrad inside the watchdog's bound: 0.981 x with the
-    predicted box), not the estimate's error; the residual is joint 3's friction near rest
-    reaching joint 1 through ``(M^-1)_13`` = -26.8 1/(kg m^2) (joints 1 and 3 coaxial), read at
-    the estimated velocity and late. The narrowing by ``|z|`` is for stops below the full limits
-    and the predicted box is noise-free only. A strict xfail: it fails the day this is bounded."""
-    out = _panda_stop(robot, 0, False, 0.5 * robot.limits.v_max[0], 0.0, 5e-4, 0,
+    watchdog lets the estimate through, the other joints mid-range: a stop at the full limits
+    (the limit is near), found by the test above once it drew 3 mrad too. It exceeded joint
+    1's acceleration limit (1.018 x at 0.5 mrad, 1.049 x at 3 mrad): joint 3's friction near
+    rest reaching joint 1 through ``(M^-1)_13`` = -26.8 1/(kg m^2) (joints 1 and 3 coaxial),
+    read by the observer at the estimated velocity and late, and nothing reserved for it at
+    the full limits. Within the limits (0.876 x, 0.883 x) since the brake keeps the predicted
+    acceleration inside the box less a bound of that friction, and the watchdog trips on the
+    worst true state so that the stop at the braking fraction this leaves fits
+    (docs/design.md, "Executor: brake", "The full limits under noise")."""
+    out = _panda_stop(robot, 0, False, 0.5 * robot.limits.v_max[0], 0.0, noise, 0,
                       np.full(7, 0.5))
     assert out is not None
-    _assert_panda_stop_within_limits(robot, out, 5e-4)
+    _assert_panda_stop_within_limits(robot, out, noise)
 
 
 def test_brake_on_the_realistic_plant_with_a_milliradian_of_noise(robot):

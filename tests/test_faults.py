@@ -21,7 +21,9 @@ from executor.brake import BRAKE_FRACTION, JointBrake
 from executor.errors import SimulationError
 from executor.execution import execute
 from executor.faults import Fault, Watchdog
+from executor.noise_margin import estimate_noise_std
 from executor.plan import Plan, circle_plan
+from executor.sensing import DEFICIT_STEP_STD, deficit_kalman_gain
 from executor.settings import ExecutorSettings
 from executor.sim import PandaSim
 from tests.executor_helpers import (
@@ -252,6 +254,94 @@ def test_watchdog_stop_bound_covers_the_brake(robot, joint, speed, acc):
     assert brake.fraction == BRAKE_FRACTION
     travel = start + max(abs(brake.step()[0][joint]) for _ in range(2000))
     assert travel <= dog.stop_position(joint, 0.0, v) + 1e-12
+
+
+def _tripped(dog, lim, j, q, v):
+    """Whether ``dog`` faults on joint ``j`` alone at ``q``, ``v`` (the others mid-range)."""
+    qs = (0.5 * (lim.q_min + lim.q_max)).tolist()
+    dqs = [0.0] * 7
+    qs[j], dqs[j] = q, v
+    p = [0.0, 0.0, 0.0]
+    return dog.check(p, p, qs, dqs) is not None
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(joint=st.integers(0, 6), pos=st.floats(0.0, 1.0), vel=st.floats(-1.0, 1.0))
+def test_the_noise_free_watchdog_is_the_plain_one(robot, joint, pos, vel):
+    """With both stds 0 the watchdog is the noise-free one, bit for bit (its stop position and
+    every decision), and the decision is the closed form ``q + sign(v) d(v)`` against the
+    limits, the ramp's constant part of ``d`` kept from both (computed here independently)."""
+    lim = robot.limits
+    f, dt = BRAKE_FRACTION, 1e-3
+    plain = Watchdog(lim, 0.02, dt, f)
+    zero = Watchdog(lim, 0.02, dt, f, 0.0, 0.0)
+    q = lim.q_min[joint] + pos * (lim.q_max[joint] - lim.q_min[joint])
+    v = vel * lim.v_max[joint]
+    assert zero.stop_position(joint, q, v) == plain.stop_position(joint, q, v)
+    assert _tripped(zero, lim, joint, q, v) == _tripped(plain, lim, joint, q, v)
+    a, jm = lim.a_max[joint], lim.j_max[joint]
+    t_r = (1 + f) * a / (f * jm)
+    d = abs(v) * dt + abs(v) * t_r + (abs(v) + a * t_r) ** 2 / (2 * f * a)
+    slack = (a * t_r) ** 2 / (2 * f * a)
+    # q + sign(v) d(v) beyond a limit; d's constant part (the ramp's) is kept from both.
+    stop = q + np.sign(v) * (d - slack)
+    beyond = not lim.q_min[joint] + slack <= stop <= lim.q_max[joint] - slack
+    assert _tripped(plain, lim, joint, q, v) == beyond
+
+
+@settings(max_examples=200, deadline=None, derandomize=True)
+@given(joint=st.integers(0, 6), pos=st.floats(0.0, 1.0), vel=st.floats(-1.0, 1.0),
+       std_q=st.floats(0.0, 3e-3), std_v=st.floats(0.0, 0.03))
+def test_the_widened_watchdog_trips_on_the_worst_true_state(robot, joint, pos, vel, std_q,
+                                                              std_v):
+    """Under noise the watchdog faults exactly when the noise-free one faults on some true
+    state within ``3 sigma_q``, ``3 sigma_v`` of the estimate (brute force over a grid of that
+    box, its corners included); with a margin it trips on every state the plain one trips on."""
+    lim = robot.limits
+    plain = Watchdog(lim, 0.02, 1e-3, BRAKE_FRACTION)
+    dog = Watchdog(lim, 0.02, 1e-3, BRAKE_FRACTION, std_q, std_v)
+    mq, mv = 3.0 * std_q, 3.0 * std_v
+    q = lim.q_min[joint] + pos * (lim.q_max[joint] - lim.q_min[joint])
+    v = vel * lim.v_max[joint]
+    any_true = any(_tripped(plain, lim, joint, q + x * mq, v + y * mv)
+                   for x in np.linspace(-1, 1, 5) for y in np.linspace(-1, 1, 5))
+    assert _tripped(dog, lim, joint, q, v) == any_true
+    assert _tripped(dog, lim, joint, q, v) or not _tripped(plain, lim, joint, q, v)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(joint=st.integers(0, 6), speed=st.floats(0.0, 1.0), upper=st.booleans(),
+       noise=st.sampled_from([5e-4, 1e-3, 3e-3]))
+def test_the_widened_watchdog_lets_through_only_stoppable_true_states(robot, joint, speed,
+                                                                      upper, noise):
+    """The estimate placed just where the watchdog under the deficit filter's stds lets it
+    through toward a limit: from every true state within ``3 sigma`` of it and any
+    acceleration, a period of latency then the brake at its fraction (ruckig) stops inside
+    the limit; a little closer, it trips."""
+    lim = robot.limits
+    dt = 1e-3
+    gain = deficit_kalman_gain(noise, 2.0, DEFICIT_STEP_STD, dt)
+    std_q, std_v = estimate_noise_std(noise, gain, dt)
+    dog = Watchdog(lim, 0.02, dt, BRAKE_FRACTION, std_q, std_v)
+    sign = 1.0 if upper else -1.0
+    limit = lim.q_max[joint] if upper else lim.q_min[joint]
+    v = sign * speed * lim.v_max[joint]
+    reach = abs(dog.stop_position(joint, 0.0, v if v != 0 else sign * 0.0))
+    q_hat = limit - sign * reach * (1.0 + 1e-9)
+    assert not _tripped(dog, lim, joint, q_hat, v)
+    assert _tripped(dog, lim, joint, limit - sign * reach * (1.0 - 1e-6), v)
+    for x in (-3.0, 3.0):
+        for y in (-3.0, 0.0, 3.0):
+            for acc in (-1.0, 0.0, 1.0):
+                q0, v0, a0 = q_hat + x * std_q, v + y * std_v, acc * lim.a_max[joint]
+                brake = JointBrake(np.full(7, -1e9), np.full(7, 1e9), lim.a_max, lim.j_max, dt)
+                qs, dqs, ddqs = np.zeros(7), np.zeros(7), np.zeros(7)
+                qs[joint] = q0 + v0 * dt + 0.5 * a0 * dt * dt
+                dqs[joint], ddqs[joint] = v0 + a0 * dt, a0
+                brake.start(qs, dqs, ddqs)
+                path = [brake.step()[0][joint] for _ in range(2000)]
+                far = max(path) if upper else min(path)
+                assert sign * (far - limit) <= 1e-12
 
 
 def test_fault_kinds_are_checked():

@@ -134,3 +134,57 @@ def test_only_noisy_braking_reserves_the_friction(robot):
     gain = noisy.observer.source.estimator.gain
     assert reserve.band == pytest.approx(MARGIN_SIGMAS * velocity_noise_std(3e-3, gain, DT))
     assert friction_reserve_for(None, DT) is None
+
+
+def test_the_deficit_bound_holds_by_brute_force(robot):
+    """Per random configuration and estimate: the friction's deficit at any true velocity in
+    the band the bound assumes, ``M^-1 tau_f(v)`` with the law itself, lies within ``B`` of
+    the one at the estimate; a joint alone at the law's peak reaches it (to the curvature over
+    the band)."""
+    lim, law, rng = robot.limits, GazFriction(), np.random.default_rng(3)
+    std = 0.0157
+    reserve = FrictionReserve(law, std, MARGIN_SIGMAS, DT)
+    a_box = (BRAKE_FRACTION + BRAKE_HEADROOM) * lim.a_max
+    spread = MARGIN_SIGMAS * std + PREDICT_STEPS * DT * a_box
+    for _ in range(60):
+        q = lim.q_min + rng.random(7) * (lim.q_max - lim.q_min)
+        minv = _inverse_inertia(robot, q)
+        v_hat = rng.uniform(-0.15, 0.15, 7)
+        bound = np.array(reserve.deficit_bound(minv, v_hat, a_box))
+        v = v_hat + rng.uniform(-1.0, 1.0, (400, 7)) * spread
+        change = (law.torque(v) - law.torque(v_hat)) @ minv.T
+        assert np.all(np.abs(change) <= bound + 1e-12)
+    minv = _inverse_inertia(robot, 0.5 * (lim.q_min + lim.q_max))
+    for i in range(7):
+        v_hat = np.full(7, 2.0)                       # at speed: the law is flat there
+        v_hat[i] = -law.phi[i]
+        bound = np.array(reserve.deficit_bound(minv, v_hat, a_box))
+        v = v_hat.copy()
+        v[i] += spread[i]
+        change = minv @ (law.torque(v) - law.torque(v_hat))
+        assert np.abs(change[i]) <= bound[i]
+        assert np.abs(change[i]) >= 0.6 * bound[i], np.abs(change[i]) / bound[i]
+
+
+def test_the_full_limits_under_noise_keep_the_deficit_reserve(robot):
+    """Braking at the full limits under noise, a command far beyond the box is cut so that the
+    predicted acceleration ``u + z_next - w^`` lies within the box less the deficit bound,
+    never below the braking fraction of the limits."""
+    lim = robot.limits
+    control = _noisy_control(robot, 3e-3)
+    control.braking(1.0)
+    q = (0.5 * (lim.q_min + lim.q_max)).tolist()
+    dq = (-control.friction_reserve.friction.phi).tolist()
+    bound = control.friction_reserve.deficit_bound(_inverse_inertia(robot, np.array(q)), dq,
+                                                   control._sent_box)
+    top = np.maximum(np.array(control._sent_box) - bound, BRAKE_FRACTION * lim.a_max)
+    for sign in (1.0, -1.0):
+        lo, hi = [-np.inf] * 7, [np.inf] * 7
+        u = (sign * 10.0 * lim.a_max).tolist()
+        assert control._within_deficit_reserve(u, q, dq, lo, hi)
+        obs = control.observer
+        w = np.array(obs.source.deficit)
+        z_next = np.array(obs.z) + obs.smoothing * (w - np.array(obs.z))
+        p = np.array(u) + z_next - w
+        np.testing.assert_allclose(np.abs(p), top, rtol=1e-12)
+    assert np.any(top > BRAKE_FRACTION * lim.a_max) and np.any(bound)

@@ -12,6 +12,8 @@ from executor.errors import SettingsError
 from executor.joint_control import BRAKE_HEADROOM, COMMAND_MARGIN, JointTorqueControl
 from executor.noise_margin import (
     MARGIN_SIGMAS,
+    estimate_noise_std,
+    estimator_noise_std,
     noise_margins,
     observer_noise_std,
     velocity_noise_std,
@@ -231,3 +233,27 @@ def test_the_velocity_error_std_is_the_simulated_one(sigma):
     assert velocity_noise_std(0.0, est.gain, DT) == 0.0
     with pytest.raises(SettingsError):
         velocity_noise_std(sigma, est.gain, 0.0)
+
+
+@pytest.mark.parametrize("sigma", [1e-3, 3e-3])
+@pytest.mark.parametrize("deficit", [False, True])
+def test_the_position_error_std_is_the_simulated_one(sigma, deficit):
+    """:func:`estimate_noise_std`'s position and velocity stds (the Lyapunov equation of the
+    filter's error) against the real filters on joints held still, nothing acting: their
+    estimate is all error."""
+    joints, n = 24, 6000
+    rng = np.random.default_rng(2)
+    est = (DeficitKalmanFilter(sigma, 2.0, DT, rng, n_joints=joints,
+                               deficit_step_std=DEFICIT_STEP_STD) if deficit
+           else EncoderKalmanFilter(sigma, 2.0, DT, rng, n_joints=joints))
+    rest = [0.0] * joints
+    est.reset(rest, rest)
+    states = [est.observe(rest, rest, rest) for _ in range(n)][1000:]
+    q = np.array([s[0] for s in states])
+    v = np.array([s[1] for s in states])
+    std_q, std_v = estimate_noise_std(sigma, est.gain, DT)
+    assert np.std(q) == pytest.approx(std_q, rel=0.05)
+    assert np.std(v) == pytest.approx(std_v, rel=0.05)
+    assert 0.0 < std_q < sigma                     # the filter averages the encoder's noise
+    assert estimator_noise_std(est, DT) == (std_q, std_v)
+    assert estimate_noise_std(0.0, est.gain, DT) == (0.0, 0.0)
