@@ -157,11 +157,16 @@ def injected(kind: str, rng: np.random.Generator):
         elif kind == "qp_failure":
             error = QPInfeasibleError if rng.random() < 0.5 else QPError
 
+            # The loop calls ``command`` (which falls back to ``step`` on ticks it cannot
+            # shortcut): the failure is injected there, counted by the loop's own calls.
             class Failing(FusedDiffIKController):
-                def step(self, *args, **kwargs):
-                    if self.n_steps >= at:
+                calls = 0
+
+                def command(self, *args, **kwargs):
+                    self.calls += 1
+                    if self.calls > at:
                         raise error("injected QP failure")
-                    return super().step(*args, **kwargs)
+                    return super().command(*args, **kwargs)
 
             stack.enter_context(mock.patch.object(execution_module, "FusedDiffIKController",
                                                   Failing))
