@@ -97,11 +97,7 @@ class BrakingBoxes:
                 bottom = top = a_hi
             else:
                 bottom, top = max(bottom, a_lo), min(top, a_hi)
-            if x > top:
-                u[j], cut = top, True
-            elif x < bottom:
-                u[j], cut = bottom, True
-            lo[j], hi[j] = bottom, top
+            cut = _cut_into(u, lo, hi, j, x, bottom, top) or cut
         return cut
 
     def _within_deficit_reserve(self, u: list[float], q: Sequence[float],
@@ -133,11 +129,7 @@ class BrakingBoxes:
             bottom, top = max(lo[j], low), min(hi[j], high)
             if bottom > top:  # the reserve's interval beyond lo, hi: keep the bound nearer
                 bottom = top = hi[j] if low > hi[j] else lo[j]
-            if x > top:
-                u[j], cut = top, True
-            elif x < bottom:
-                u[j], cut = bottom, True
-            lo[j], hi[j] = bottom, top
+            cut = _cut_into(u, lo, hi, j, x, bottom, top) or cut
         return cut
 
     def _inverse_inertia(self, q: Sequence[float]) -> np.ndarray:
@@ -212,3 +204,17 @@ class BrakingBoxes:
 
 
 __all__ = ["PREDICT_STEPS", "BrakingBoxes"]
+
+
+def _cut_into(u: list[float], lo: list[float], hi: list[float], j: int, x: float,
+              bottom: float, top: float) -> bool:
+    """Clip joint ``j``'s command ``x`` (= ``u[j]``) into ``[bottom, top]`` in place and narrow
+    ``lo[j]``, ``hi[j]`` to that interval (rad/s^2); whether the command was cut."""
+    lo[j], hi[j] = bottom, top
+    if x > top:
+        u[j] = top
+        return True
+    if x < bottom:
+        u[j] = bottom
+        return True
+    return False
