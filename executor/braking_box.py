@@ -18,11 +18,15 @@ the acceleration, jerk and velocity boxes (docs/design.md, "Executor: brake"):
   within the jerk box less what the friction may change by between the two steps
   (:meth:`BrakingBoxes._within_friction_reserve`, :mod:`executor.friction_reserve`).
 
-The bounds these cuts amount to are kept for the torque QP of the same tick, which intersects
-its acceleration box with them. A mixin of :class:`executor.joint_control.JointTorqueControl`:
-it reads the control's boxes (``_sent_box``, ``_floor``, ``_track``), its flags
-(``_narrowing``, ``_predicting``), its ``friction_reserve``, its last command ``u`` and sent
-acceleration ``sent``, its model and its observer's state.
+While tracking under noise (settling, finishing), the last cut, with the friction feedforward's
+change counted, behind a cheap test that decides where it can cut at all
+(:meth:`BrakingBoxes._within_tracking_reserve`, :class:`executor.friction_reserve.
+TrackingReserve`). The bounds these cuts amount to are kept for the torque QP of the same
+tick, which intersects its acceleration box with them. A mixin of
+:class:`executor.joint_control.JointTorqueControl`: it reads the control's boxes
+(``_sent_box``, ``_floor``, ``_track``), its flags (``_narrowing``, ``_predicting``), its
+``friction_reserve`` and ``_tracking``, its last command ``u``, sent acceleration ``sent`` and
+feedforward ``_ff_prev``, its model and its observer's state.
 """
 
 from __future__ import annotations
@@ -87,18 +91,72 @@ class BrakingBoxes:
                 u, self._sent_box, self._track[2], obs.z, obs.source.deficit, self.sent,
                 r_minus, r_plus, strict=True)):
             d = zj + beta * (wj - zj) - cj           # c_k - c_{k-1} = u_k + d
-            bottom, top = -jdt + rm - d, jdt - rp - d
-            if bottom > top:  # the reserve never closes the box (tested); kept safe anyway
-                bottom = top = 0.5 * (bottom + top)
-            a_lo, a_hi = max(lo[j], -a), min(hi[j], a)
-            if top < a_lo:
-                bottom = top = a_lo
-            elif bottom > a_hi:
-                bottom = top = a_hi
-            else:
-                bottom, top = max(bottom, a_lo), min(top, a_hi)
-            cut = _cut_into(u, lo, hi, j, x, bottom, top) or cut
+            cut = _cut_to_change(u, lo, hi, j, x, a, jdt, rm, rp, d) or cut
         return cut
+
+    def _within_tracking_reserve(self, u: list[float], q: Sequence[float],
+                                 dq: Sequence[float], ff) -> bool:
+        """While tracking (settling, finishing) under noise: the cut of
+        :meth:`_within_friction_reserve` on ``u`` (in place), with the friction feedforward's
+        change counted in the sent acceleration: ``c_k - c_{k-1} + M^-1 (tau_ff,k -
+        tau_ff,k-1)`` kept within ``[-j dt + R-, j dt - R+]`` (``ff``: this tick's
+        feedforward, N m, or None).
+
+        First the cheap test (:class:`executor.friction_reserve.TrackingReserve`): where every
+        joint's ``|c_k - c_{k-1}| <= j dt - R^ - F^``, the exact cut would change nothing, and
+        neither ``M^-1`` nor the exact bounds are computed; the torque QP then keeps that
+        narrower box (:meth:`_tracking_bounds`). Else the exact bounds, in plain floats.
+        Whether any was cut; the bounds on ``u`` are kept in ``_brake_bounds`` for the torque
+        QP. Docs: docs/design.md, "The friction's jerk while tracking"."""
+        tracking, previous, obs = self._tracking, self.u, self.observer
+        beta = obs.smoothing
+        # d_j: the sent change is u_j + d_j (the observer's next step less the last sent);
+        # slack: the least room any joint's change leaves in its jerk box.
+        d, slack = [], math.inf
+        for x, (_, jdt, _, _), zj, wj, cj in zip(u, self._joints, obs.z, obs.source.deficit,
+                                                 self.sent, strict=True):
+            dj = zj + beta * (wj - zj) - cj
+            d.append(dj)
+            room = x + dj
+            room = jdt - (room if room > 0.0 else -room)
+            if not room >= slack:   # a NaN sets it too: then nothing passes the test
+                slack = room
+        slopes, reach = tracking.slopes(dq, previous)
+        change = None
+        if ff is not None:
+            ff = ff.tolist()
+            if self._ff_prev is not None:
+                change = [a - b for a, b in zip(ff, self._ff_prev, strict=True)]
+                reach += tracking.feedforward_reach(change)
+            self._ff_prev = ff
+        if reach <= slack:
+            self._brake_bounds, self._tracking_box = None, (reach, d)
+            return False
+        self._tracking_box = None
+        data = getattr(self, "_minv_data", None)
+        if data is None:
+            data = self._minv_data = self.model.createData()
+        minv = pin.computeMinverse(self.model, data, np.array(q)).tolist()
+        r_minus, r_plus, offset = tracking.bounds(minv, slopes, previous, change)
+        n = len(u)
+        lo, hi = [-math.inf] * n, [math.inf] * n
+        cut = False
+        for j, (x, a, (_, jdt, _, _), dj, rm, rp, oj) in enumerate(zip(
+                u, self.a_max, self._joints, d, r_minus, r_plus, offset, strict=True)):
+            cut = _cut_to_change(u, lo, hi, j, x, a, jdt, rm, rp, dj + oj) or cut
+        self._brake_bounds = (lo, hi)
+        return cut
+
+    def _tracking_bounds(self) -> tuple | None:
+        """The bounds on ``u`` (rad/s^2) this tick's cuts amount to, for the torque QP: the
+        braking boxes', the exact tracking reserve's, or where the cheap test passed the box
+        ``|u_j + d_j| <= j dt - R^ - F^`` within ``[-a, a]`` (arrays); None if none ran."""
+        if self._brake_bounds is not None or self._tracking_box is None:
+            return self._brake_bounds
+        reach, d = self._tracking_box
+        d = np.array(d)
+        return np.maximum(-self._a, reach - self._jdt - d), np.minimum(self._a,
+                                                                       self._jdt - reach - d)
 
     def _within_deficit_reserve(self, u: list[float], q: Sequence[float],
                                 dq: Sequence[float], lo: list[float], hi: list[float]) -> bool:
@@ -204,6 +262,25 @@ class BrakingBoxes:
 
 
 __all__ = ["PREDICT_STEPS", "BrakingBoxes"]
+
+
+def _cut_to_change(u: list[float], lo: list[float], hi: list[float], j: int, x: float,
+                   a: float, jdt: float, rm: float, rp: float, d: float) -> bool:
+    """Clip joint ``j``'s command ``x`` (= ``u[j]``, rad/s^2) so that the sent change ``x + d``
+    lies within ``[-jdt + rm, jdt - rp]`` and ``x`` within ``[-a, a]`` and ``lo[j]``, ``hi[j]``
+    (where the two do not meet, the acceleration bound nearer); ``lo[j]``, ``hi[j]`` narrowed to
+    the interval kept. Whether the command was cut."""
+    bottom, top = -jdt + rm - d, jdt - rp - d
+    if bottom > top:  # the reserve never closes the box (tested); kept safe anyway
+        bottom = top = 0.5 * (bottom + top)
+    a_lo, a_hi = max(lo[j], -a), min(hi[j], a)
+    if top < a_lo:
+        bottom = top = a_lo
+    elif bottom > a_hi:
+        bottom = top = a_hi
+    else:
+        bottom, top = max(bottom, a_lo), min(top, a_hi)
+    return _cut_into(u, lo, hi, j, x, bottom, top)
 
 
 def _cut_into(u: list[float], lo: list[float], hi: list[float], j: int, x: float,

@@ -31,6 +31,17 @@ braking box's acceleration (the steps until the command acts). The slope is unim
 at ``dq = -phi``, ``A alpha / 4``), so that maximum is the slope at the band's point nearest
 ``-phi``; at speed it vanishes and the box is the plain one. Docs: docs/design.md, "Executor:
 brake", "The friction's jerk at rest".
+
+On tracking ticks (settling and finishing too) the same box holds, with the friction
+feedforward's change counted in the sent acceleration: the torque sent is ``RNEA(q, dq, c) +
+tau_ff``, so the arm does ``c + M^-1 tau_ff - w`` and its jerk is ``(c_k - c_{k-1}) + M^-1
+(tau_ff,k - tau_ff,k-1) - (w_{k+1} - w_k)``; the feedforward's change (N m) is known before
+the command is chosen. :class:`TrackingReserve` computes it in plain floats, behind a test
+that needs no ``M^-1``: with ``K_i >= max_j |(M^-1)_ji|`` over the joint space, every row of
+the bounds is at most ``R^ = dt sum_i K_i s^_i (|u_i| + m)`` and of the feedforward's part
+``F^ = sum_i K_i |df_i|``, so where each joint's ``|c_k - c_{k-1}|`` is within ``j dt - R^ -
+F^`` the exact cut would leave the command as it is, and nothing more runs (docs/design.md,
+"The friction's jerk while tracking").
 """
 
 from __future__ import annotations
@@ -150,6 +161,101 @@ class FrictionReserve:
         return (np.abs(inverse_inertia) @ (slope * spread)).tolist()
 
 
+#: Per joint ``i``: a bound of ``max_j |(M(q)^-1)_ji|`` over the joint limits of the Panda
+#: model (1/(kg m^2)): twice the largest over 20000 uniform configurations (31.4, 6.8, 56.3,
+#: 11.7, 84.4, 43.2, 204.7; tests/test_friction_reserve.py samples others). With it the
+#: tracking reserve bounds its bounds without ``M^-1``.
+INVERSE_INERTIA_BOUND = (63.0, 14.0, 113.0, 24.0, 169.0, 87.0, 410.0)
+
+
+class TrackingReserve:
+    """:class:`FrictionReserve`'s bounds on tracking ticks, in plain floats, and a bound of
+    them that needs no ``M^-1`` (docs/design.md, "The friction's jerk while tracking").
+
+    With ``K_i`` (:data:`INVERSE_INERTIA_BOUND`) bounding column ``i`` of ``M^-1``, every
+    row of ``R-``, ``R+`` (module docstring) is at most
+
+    ``R^ = dt sum_i K_i s^_i (|u_i| + m)``
+
+    and the sent acceleration's part from the friction feedforward's change, ``M^-1 df``
+    (``df_i = tau_ff,i,k - tau_ff,i,k-1``, N m), at most ``F^ = sum_i K_i |df_i|`` (rad/s^2
+    per tick both): where the command keeps the box narrowed by ``R^ + F^`` on every joint,
+    the exact box would not cut it. ``s^_i`` is the law's largest slope over ``dq_i +- (k
+    sigma_v + PREDICT_STEPS dt a_i)`` (``a_i`` the tracking box), one ``exp`` per joint.
+
+    Parameters
+    ----------
+    reserve : FrictionReserve
+        The law, the band and ``dt``.
+    a_box : sequence of float
+        The tracking box's acceleration bound per joint (rad/s^2).
+    margin : float
+        ``m``: the noise margin on the acceleration (rad/s^2), >= 0.
+    """
+
+    def __init__(self, reserve: FrictionReserve, a_box: Sequence[float],
+                 margin: float) -> None:
+        law, dt = reserve.friction, reserve.dt
+        self.dt, self.margin = dt, float(margin)
+        self.bound = list(INVERSE_INERTIA_BOUND[:len(a_box)])
+        # Per joint: (-phi, half width of the band, alpha, A alpha / 4, dt K).
+        self._joints = [(-p, reserve.band + PREDICT_STEPS * dt * a, al, 0.25 * a_ * al, dt * k)
+                        for p, a, al, a_, k in zip(law._phi_list, a_box, law._alpha_list,
+                                                   law._a_list, self.bound, strict=True)]
+
+    def slopes(self, dq: Sequence[float], u: Sequence[float]) -> tuple[list[float], float]:
+        """``(s^, R^)``: the slope bounds (N m s/rad; equal to :func:`law_slope_bound` over
+        the band, tested) at the filter's velocity ``dq`` (rad/s) and ``R^`` (rad/s^2 per
+        tick) at the previous command ``u`` (rad/s^2). One loop: it runs on every tick."""
+        out = []
+        append, exp = out.append, math.exp
+        m, reach = self.margin, 0.0
+        for v, x, (centre, half, alpha, peak, dtk) in zip(dq, u, self._joints, strict=True):
+            gap = v - centre
+            gap = (gap if gap > 0.0 else -gap) - half
+            if gap > 0.0:
+                # 4 sigma (1 - sigma) at alpha gap from the peak: 4 e / (1 + e)^2, e = exp(-x).
+                e = exp(-alpha * gap)
+                s = 4.0 * peak * e / ((1.0 + e) * (1.0 + e))
+            else:
+                s = peak
+            append(s)
+            reach += dtk * s * ((x if x > 0.0 else -x) + m)
+        return out, reach
+
+    def feedforward_reach(self, change: Sequence[float]) -> float:
+        """``F^`` (rad/s^2 per tick) of the feedforward's change ``df`` (N m)."""
+        return sum(k * (d if d > 0.0 else -d) for k, d in zip(self.bound, change, strict=True))
+
+    def bounds(self, minv: list[list[float]], slopes: Sequence[float], u: Sequence[float],
+               change: Sequence[float] | None) -> tuple[list[float], list[float], list[float]]:
+        """``(R-, R+, M^-1 df)`` per joint (rad/s^2 per tick): :meth:`FrictionReserve.bounds`
+        in plain floats (equal to it, tested) and the feedforward's change (zeros for
+        ``change`` None).
+
+        ``minv`` is ``M(q)^-1`` (1/(kg m^2)) as nested lists, only its upper triangle read
+        (pinocchio's ``computeMinverse`` fills that one).
+        """
+        n = len(u)
+        r_minus, r_plus, offset = [0.0] * n, [0.0] * n, [0.0] * n
+        dt, m = self.dt, self.margin
+        for i, s in enumerate(slopes):
+            lo_a, hi_a = s * (u[i] - m), s * (u[i] + m)   # s >= 0: lo_a <= hi_a
+            d = 0.0 if change is None else change[i]
+            for j in range(n):
+                mji = minv[j][i] if j <= i else minv[i][j]
+                if mji >= 0.0:
+                    top, bottom = mji * hi_a, mji * lo_a
+                else:
+                    top, bottom = mji * lo_a, mji * hi_a
+                if top > 0.0:
+                    r_minus[j] += dt * top
+                if bottom < 0.0:
+                    r_plus[j] -= dt * bottom
+                offset[j] += mji * d
+        return r_minus, r_plus, offset
+
+
 def friction_reserve_for(source, dt: float) -> FrictionReserve | None:
     """The reserve for an observer's ``source`` (:class:`executor.deficit_sensing.
     DeficitSensing`: its law and its filter's stationary velocity error over ``dt`` (s), at
@@ -162,4 +268,5 @@ def friction_reserve_for(source, dt: float) -> FrictionReserve | None:
     return FrictionReserve(source.friction, std, MARGIN_SIGMAS, dt)
 
 
-__all__ = ["FrictionReserve", "friction_reserve_for", "law_slope_bound"]
+__all__ = ["INVERSE_INERTIA_BOUND", "FrictionReserve", "TrackingReserve",
+           "friction_reserve_for", "law_slope_bound"]

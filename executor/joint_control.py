@@ -29,7 +29,12 @@ the torque is ``tau = RNEA(q, dq, u + z)``: ``z`` (rad/s^2) is the estimate of t
 the unmodelled dynamics take away, added *outside* the clip, so that the limits bound what the
 arm does (``u``) rather than the disturbance's rejection, and the torque bounds below apply to
 the total (the QP solves for ``u`` with ``M z`` in the torque). :attr:`sent` is ``u + z``, the
-acceleration the model expects from the torque sent (the estimator predicts with it).
+acceleration the model expects from the torque sent (the estimator predicts with it). Under
+encoder noise (the observer reading the deficit filter) every tick that is not braking also
+keeps the sent acceleration's change, the friction feedforward's included, within the jerk box
+less the friction's possible change (:meth:`BrakingBoxes._within_tracking_reserve`;
+docs/design.md, "The friction's jerk while tracking"); noise-free and on the ideal plant that
+code does not run.
 
 With ``tau_rate_max`` (N m/s; the realistic plant's interface, libfranka's 1000 N m/s) the
 torque bounds are narrowed to ``tau_prev +- (1 - COMMAND_MARGIN) tau_rate_max dt`` around the
@@ -59,7 +64,7 @@ from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION
 from executor.braking_box import BrakingBoxes
 from executor.disturbance import AccelerationObserver
 from executor.errors import SettingsError
-from executor.friction_reserve import FrictionReserve, friction_reserve_for
+from executor.friction_reserve import FrictionReserve, TrackingReserve, friction_reserve_for
 
 _array = np.array
 _rnea = pin.rnea
@@ -160,6 +165,9 @@ class JointTorqueControl(BrakingBoxes):
         #: (:meth:`_within_friction_reserve`); made at the first :meth:`braking` from the
         #: observer's deficit filter if None. Noise-free (or without an observer): unused.
         self.friction_reserve: FrictionReserve | None = None
+        #: Under noise, the same reserve on the tracking ticks (:meth:`_within_tracking_reserve`);
+        #: made by :meth:`reset` once the observer reads the deficit filter, else None.
+        self._tracking: TrackingReserve | None = None
         self.reset()
 
     def braking(self, fraction: float) -> None:
@@ -182,6 +190,8 @@ class JointTorqueControl(BrakingBoxes):
         sent acceleration is kept within the jerk box less the friction's possible change
         (:meth:`_within_friction_reserve`), at any ``fraction``. Undone by :meth:`reset`.
         """
+        # Until a braking box sets them (not the tracking reserve's).
+        self._brake_bounds = self._tracking_box = None
         a_box = np.minimum(self._track[1], (fraction + BRAKE_HEADROOM) * self._limits_a)
         self.a_max, self._a = a_box.tolist(), a_box
         self._joints = [(a, *rest[1:]) for a, rest in zip(self.a_max, self._track[2],
@@ -201,20 +211,34 @@ class JointTorqueControl(BrakingBoxes):
         self.a_max, self._a, self._joints = self._track
         self._sent_box: list[float] | None = None
         self._brake_bounds: tuple[list[float], list[float]] | None = None
+        self._tracking_box: tuple[float, list[float]] | None = None
         self.u = [0.0] * len(self.a_max) if u is None else [float(x) for x in u]
         self.sent = self.u
         self.n_limited = self.n_torque_limited = 0
         self._tau_prev: list[float] | None = None
+        self._ff_prev: list[float] | None = None
         if self.observer is not None:
             self.observer.reset()
+            if not self._predicting and self._tracking is None:
+                self._start_tracking_reserve()
+
+    def _start_tracking_reserve(self) -> None:
+        """Under noise with the deficit filter: the reserve on tracking ticks (and the one of
+        :meth:`braking`, from the same filter); noise-free or without it, nothing."""
+        if self.friction_reserve is None:
+            self.friction_reserve = friction_reserve_for(self.observer.source, self.dt)
+        if self.friction_reserve is not None:
+            self._tracking = TrackingReserve(self.friction_reserve, self._track[0],
+                                             self.acceleration_margin)
 
     def _limited_acceleration(self, q: Sequence[float], dq: Sequence[float],
                               q_ref: Sequence[float], dq_ref: Sequence[float],
-                              dq_next: Sequence[float]
+                              dq_next: Sequence[float], ff: np.ndarray | None = None
                               ) -> tuple[list[float], list[float], bool]:
         """PD acceleration toward the reference, cut to the jerk, acceleration and velocity
-        boxes: this tick's ``u`` (rad/s^2, also stored), the previous one, and whether any
-        joint was cut."""
+        boxes (while braking the braking boxes, while tracking under noise the tracking
+        reserve, with ``ff`` this tick's friction feedforward, N m): this tick's ``u``
+        (rad/s^2, also stored), the previous one, and whether any joint was cut."""
         inv_dt, kp, kd = 1.0 / self.dt, self.kp, self.kd
         u, limited = [], False
         for qj, vj, rj, wj, nj, pj, (a, jdt, near, v_dt) in zip(
@@ -245,6 +269,8 @@ class JointTorqueControl(BrakingBoxes):
             u.append(x)
         if self._sent_box is not None:
             limited = self._within_braking_boxes(u, dq, q) or limited
+        elif self._tracking is not None:
+            limited = self._within_tracking_reserve(u, q, dq, ff) or limited
         previous, self.u = self.u, u
         return u, previous, limited
 
@@ -263,9 +289,9 @@ class JointTorqueControl(BrakingBoxes):
         dq_next : sequence of float, shape (7,)
             Reference velocity a period later (rad/s).
         """
-        u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next)
-        q_arr, dq_arr = _array(q), _array(dq)
         ff = None if self.friction is None else self.friction.torque(dq_next)
+        u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next, ff)
+        q_arr, dq_arr = _array(q), _array(dq)
         M = None if self.observer is None else self._inertia(q_arr)
         z = None if M is None else self.observer.update(dq, M)
         c = u if z is None else [a + b for a, b in zip(u, z, strict=True)]
@@ -327,9 +353,11 @@ class JointTorqueControl(BrakingBoxes):
         bound = np.concatenate([t_hi - h, h - t_lo])
         n = u.size
         boxes = [(lo, hi), (-self._a, self._a)]
-        if self._sent_box is not None and self._brake_bounds is not None:
-            # Braking: the cuts of this tick's braking boxes first (_within_braking_boxes).
-            b_lo, b_hi = (np.array(b) for b in self._brake_bounds)
+        bounds = self._tracking_bounds()
+        if bounds is not None:
+            # Braking: the cuts of this tick's braking boxes first (_within_braking_boxes);
+            # tracking under noise, the tracking reserve's (_within_tracking_reserve).
+            b_lo, b_hi = (np.array(b) for b in bounds)
             boxes = [(np.maximum(lo, b_lo), np.minimum(hi, b_hi)), (lo, hi),
                      (np.maximum(-self._a, b_lo), np.minimum(self._a, b_hi)), boxes[1]]
         for lb, ub in boxes:

@@ -75,9 +75,9 @@ class FusedJointTorqueControl(JointTorqueControl):
                 ) -> tuple[list[float], list[float], list[float], bool]:
         """:meth:`executor.joint_control.JointTorqueControl.command`: bit for bit, but where
         the observer's bound binds (module docstring)."""
-        u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next)
-        q_arr, dq_arr = _array(q), _array(dq)
         ff = None if self.friction is None else self.friction.torque(dq_next)
+        u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next, ff)
+        q_arr, dq_arr = _array(q), _array(dq)
         observer = self.observer
         M = None  # with an observer, made by the torque QP if it runs (module docstring)
         if observer is None:

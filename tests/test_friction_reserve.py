@@ -12,9 +12,15 @@ from executor.brake import BRAKE_FRACTION
 from executor.braking_box import PREDICT_STEPS
 from executor.deficit_sensing import DeficitSensing
 from executor.disturbance import AccelerationObserver
-from executor.friction_reserve import FrictionReserve, friction_reserve_for, law_slope_bound
+from executor.friction_reserve import (
+    INVERSE_INERTIA_BOUND,
+    FrictionReserve,
+    TrackingReserve,
+    friction_reserve_for,
+    law_slope_bound,
+)
 from executor.joint_control import BRAKE_HEADROOM, COMMAND_MARGIN, JointTorqueControl
-from executor.noise_margin import MARGIN_SIGMAS, velocity_noise_std
+from executor.noise_margin import MARGIN_SIGMAS, noise_margins, velocity_noise_std
 from executor.plant_friction import GazFriction
 from executor.sensing import DEFICIT_STEP_STD, DeficitKalmanFilter
 
@@ -188,3 +194,268 @@ def test_the_full_limits_under_noise_keep_the_deficit_reserve(robot):
         p = np.array(u) + z_next - w
         np.testing.assert_allclose(np.abs(p), top, rtol=1e-12)
     assert np.any(top > BRAKE_FRACTION * lim.a_max) and np.any(bound)
+
+
+# -- the reserve on tracking ticks ---------------------------------------------------------------
+
+
+def _tracking(robot, sigma=3e-3, margin=1.2):
+    """The tracking reserve at ``sigma`` of encoder noise over the tracking box of the kept
+    limits (what the joint control builds)."""
+    gain = DeficitKalmanFilter(sigma, 2.0, DT, np.random.default_rng(0),
+                               deficit_step_std=DEFICIT_STEP_STD).gain
+    reserve = FrictionReserve(GazFriction(), velocity_noise_std(sigma, gain, DT), MARGIN_SIGMAS,
+                              DT)
+    a_box = (1.0 - COMMAND_MARGIN) * robot.limits.a_max - margin
+    return TrackingReserve(reserve, a_box.tolist(), margin), reserve, a_box
+
+
+def _upper(minv):
+    """``M^-1`` as pinocchio leaves it, only the upper triangle meaningful (the lower one set
+    to garbage, so that a read of it fails the comparisons)."""
+    out = np.triu(minv) + np.tril(np.full_like(minv, 1e6), -1)
+    return out.tolist()
+
+
+def test_the_inverse_inertia_bound_holds_over_the_joint_space(robot):
+    """``K_i`` bounds ``|(M^-1)_ji|`` over configurations drawn afresh (uniform within the
+    limits, and the limits' corners on the three most coupled wrist and elbow joints), with
+    room: at most 0.75 of it anywhere, so the bound is not at the edge of what was sampled."""
+    lim, rng = robot.limits, np.random.default_rng(11)
+    bound = np.array(INVERSE_INERTIA_BOUND)
+    worst = np.zeros(7)
+    qs = [lim.q_min + rng.random(7) * (lim.q_max - lim.q_min) for _ in range(3000)]
+    for corner in range(8):
+        q = 0.5 * (lim.q_min + lim.q_max)
+        for k, j in enumerate((3, 4, 5)):
+            q[j] = lim.q_max[j] if corner >> k & 1 else lim.q_min[j]
+        qs.append(q)
+    for q in qs:
+        worst = np.maximum(worst, np.abs(_inverse_inertia(robot, q)).max(axis=0))
+    assert np.all(worst <= 0.75 * bound), worst / bound
+
+
+def test_the_tracking_slopes_and_reach_are_the_law_slope_bound(robot):
+    """The one-loop slopes equal :func:`law_slope_bound` over ``dq +- (k sigma_v + 2 dt a)``,
+    and ``R^`` equals ``dt sum_i K_i s^_i (|u_i| + m)`` in NumPy."""
+    tracking, reserve, a_box = _tracking(robot)
+    law, rng = GazFriction(), np.random.default_rng(12)
+    half = reserve.band + PREDICT_STEPS * DT * a_box
+    for _ in range(300):
+        dq = rng.uniform(-1.0, 1.0, 7) * rng.choice([0.02, 0.1, 2.0], 7) - law.phi
+        u = rng.uniform(-1.0, 1.0, 7) * a_box
+        slopes, reach = tracking.slopes(dq.tolist(), u.tolist())
+        expected = law_slope_bound(law, (dq - half).tolist(), (dq + half).tolist())
+        np.testing.assert_allclose(slopes, expected, rtol=1e-12, atol=1e-300)
+        assert reach == pytest.approx(
+            DT * np.sum(np.array(INVERSE_INERTIA_BOUND) * expected * (np.abs(u) + 1.2)),
+            rel=1e-12)
+
+
+def test_the_tracking_bounds_are_the_braking_ones_and_bound_by_the_reach(robot):
+    """In plain floats from the upper triangle, ``(R-, R+)`` equal
+    :meth:`FrictionReserve.bounds` (NumPy, whole ``M^-1``) at the tracking box, the offset is
+    ``M^-1 df``, and the cheap reach bounds both on every row: ``max(R-, R+) <= R^`` and
+    ``|M^-1 df| <= F^``."""
+    tracking, reserve, a_box = _tracking(robot)
+    lim, law, rng = robot.limits, GazFriction(), np.random.default_rng(13)
+    for _ in range(200):
+        q = lim.q_min + rng.random(7) * (lim.q_max - lim.q_min)
+        minv = _inverse_inertia(robot, q)
+        dq = rng.uniform(-0.2, 0.2, 7) - law.phi
+        u = rng.uniform(-1.0, 1.0, 7) * a_box
+        change = rng.normal(0.0, 0.05, 7)
+        slopes, reach = tracking.slopes(dq.tolist(), u.tolist())
+        r_minus, r_plus, offset = tracking.bounds(_upper(minv), slopes, u.tolist(),
+                                                  change.tolist())
+        e_minus, e_plus = reserve.bounds(minv, dq.tolist(), u.tolist(), 1.2, a_box.tolist())
+        np.testing.assert_allclose(r_minus, e_minus, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(r_plus, e_plus, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(offset, minv @ change, rtol=1e-12, atol=1e-14)
+        assert max(max(r_minus), max(r_plus)) <= reach
+        assert np.max(np.abs(minv @ change)) <= tracking.feedforward_reach(change.tolist())
+
+
+def test_the_tracking_bounds_hold_the_friction_change_by_brute_force(robot):
+    """The friction's change between two steps with the law itself, for true velocities
+    anywhere in the band and accelerations within the margin of the previous command, lies
+    within ``[-R+, R-]`` of the tracking bounds; and a joint alone at the law's peak reaches
+    its own bound."""
+    tracking, reserve, a_box = _tracking(robot, margin=0.4)
+    lim, law, rng = robot.limits, GazFriction(), np.random.default_rng(14)
+    reach = PREDICT_STEPS * DT * a_box
+    for _ in range(60):
+        q = lim.q_min + rng.random(7) * (lim.q_max - lim.q_min)
+        minv = _inverse_inertia(robot, q)
+        v_hat = rng.uniform(-0.15, 0.15, 7)
+        u = rng.uniform(-1.0, 1.0, 7) * a_box
+        slopes, _ = tracking.slopes(v_hat.tolist(), u.tolist())
+        r_minus, r_plus, _ = (np.array(r) for r in tracking.bounds(_upper(minv), slopes,
+                                                                   u.tolist(), None))
+        a = u + rng.uniform(-0.4, 0.4, (400, 7))
+        v = v_hat + rng.uniform(-1.0, 1.0, (400, 7)) * (reserve.band + reach - np.abs(a) * DT)
+        change = (law.torque(v + a * DT) - law.torque(v)) @ minv.T
+        assert np.all(change <= r_minus + 1e-12) and np.all(change >= -r_plus - 1e-12)
+    minv = _inverse_inertia(robot, 0.5 * (lim.q_min + lim.q_max))
+    for j in range(7):
+        u = np.zeros(7)
+        u[j] = a_box[j]
+        slopes, _ = tracking.slopes((-law.phi).tolist(), u.tolist())
+        r_minus, _, _ = tracking.bounds(_upper(minv), slopes, u.tolist(), None)
+        v = -law.phi - 0.5 * u * DT
+        change = minv @ (law.torque(v + u * DT) - law.torque(v))
+        assert change[j] <= r_minus[j] + 1e-12
+        assert change[j] >= 0.99 * r_minus[j] - 0.4 * DT * np.sum(np.abs(minv[j]) * law.a
+                                                                   * law.alpha / 4)
+
+
+def _tracking_control(robot, noise, friction=False):
+    """The joint control as the loop builds it on the panda plant under noise, reset after
+    the deficit sensing is attached (as the loop's start does)."""
+    obs = AccelerationObserver(DT, [8.7, 8.7, 8.7, 8.7, 1.2, 1.2, 1.2], delay_periods=1)
+    est = DeficitKalmanFilter(noise, 2.0, DT, np.random.default_rng(0),
+                              deficit_step_std=DEFICIT_STEP_STD)
+    margins = noise_margins(noise, est.gain, obs.time_constant, DT)
+    control = JointTorqueControl(robot, 2500.0, 100.0, DT, GazFriction() if friction else None,
+                                 1000.0, obs, *margins)
+    DeficitSensing(est, obs, robot.model, robot.data)
+    control.reset()
+    return control
+
+
+def _random_tick(robot, control, rng):
+    """A tracking tick near rest with the previous command, sent acceleration and observer
+    state drawn at random, the new command near or far from the previous one; returns ``(u, q,
+    dq)`` for the reserve."""
+    lim, law = robot.limits, GazFriction()
+    a_box = np.array(control.a_max)
+    q = lim.q_min + rng.random(7) * (lim.q_max - lim.q_min)
+    dq = rng.uniform(-0.1, 0.1, 7) * rng.choice([1.0, 10.0]) - law.phi
+    control.u = (rng.uniform(-1.0, 1.0, 7) * a_box * rng.choice([0.05, 0.5, 1.0])).tolist()
+    control.observer.z = rng.normal(0.0, 1.0, 7).tolist()
+    control.observer.source.deficit = (np.array(control.observer.z)
+                                       + rng.normal(0.0, 0.3, 7)).tolist()
+    control.sent = (np.array(control.u) + np.array(control.observer.z)
+                    + rng.normal(0.0, 0.05, 7)).tolist()
+    jdt = np.array([p[1] for p in control._joints])
+    u = np.clip(np.array(control.u) + rng.uniform(-1.0, 1.0, 7) * jdt
+                * rng.choice([0.02, 0.3, 1.0]), -a_box, a_box)
+    return u.tolist(), q.tolist(), dq.tolist()
+
+
+def test_the_tracking_cut_keeps_the_sent_change_within_the_reserved_box(robot):
+    """Independently of the cut's code: with ``R-``, ``R+`` from :meth:`FrictionReserve.bounds`
+    (NumPy) and the feedforward's change ``M^-1 df`` from the law, the cut command's sent
+    change ``u + z_next - c_prev + M^-1 df`` lies in ``[-j dt + R-, j dt - R+]`` on every joint
+    where that box meets the acceleration bound (else at the bound nearer), and the commands
+    the cheap test passes are the ones the exact cut leaves (bit for bit)."""
+    rng = np.random.default_rng(15)
+    law = GazFriction()
+    cut_seen = passed = 0
+    for friction in (False, True):
+        control = _tracking_control(robot, 3e-3, friction)
+        exact = _tracking_control(robot, 3e-3, friction)
+        exact._tracking.slopes = lambda dq, u, f=exact._tracking.slopes: (f(dq, u)[0], np.inf)
+        for _ in range(300):
+            u, q, dq = _random_tick(robot, control, rng)
+            ff_prev = law.torque(rng.uniform(-0.05, 0.05, 7)) if friction else None
+            ff = ff_prev + rng.normal(0.0, 0.02, 7) if friction else None
+            for c in (control, exact):
+                if c is exact:
+                    c.u, c.sent = list(control.u), list(control.sent)
+                    c.observer.z = list(control.observer.z)
+                    c.observer.source.deficit = list(control.observer.source.deficit)
+                c._ff_prev = None if ff_prev is None else ff_prev.tolist()
+            got, ref = list(u), list(u)
+            was_cut = control._within_tracking_reserve(got, q, dq, ff)
+            exact._within_tracking_reserve(ref, q, dq, ff)
+            assert _bits_equal(got, ref)
+            passed += control._tracking_box is not None
+            cut_seen += was_cut
+            minv = _inverse_inertia(robot, np.array(q))
+            r_minus, r_plus = (np.array(r) for r in control.friction_reserve.bounds(
+                minv, dq, control.u, control.acceleration_margin, control.a_max))
+            obs = control.observer
+            z, w = np.array(obs.z), np.array(obs.source.deficit)
+            d = z + obs.smoothing * (w - z) - np.array(control.sent)
+            if friction:
+                d = d + minv @ (ff - ff_prev)
+            jdt = np.array([p[1] for p in control._joints])
+            a = np.array(control.a_max)
+            change = np.array(got) + d
+            bottom, top = -jdt + r_minus, jdt - r_plus
+            inside = (change >= bottom - 1e-9) & (change <= top + 1e-9)
+            at_bound = np.isclose(np.abs(got), a, rtol=1e-12)
+            assert np.all(inside | at_bound)
+    assert cut_seen > 25 and passed > 50, (cut_seen, passed)
+
+
+def _bits_equal(a, b) -> bool:
+    return np.asarray(a, dtype=float).tobytes() == np.asarray(b, dtype=float).tobytes()
+
+
+def test_only_noisy_tracking_reserves_the_friction(robot):
+    """Noise-free (the observer differencing the velocity) and without an observer the control
+    builds no tracking reserve, so those commands run no extra code; under noise it is built at
+    :meth:`reset` once the deficit filter is attached, from the same filter as the brake's."""
+    assert _noisy_control(robot, 0.0)._tracking is None
+    assert JointTorqueControl(robot, 400.0, 40.0, DT)._tracking is None
+    unreset = _noisy_control(robot, 3e-3)
+    assert unreset._tracking is None          # the sensing is attached after construction
+    control = _tracking_control(robot, 1e-3)
+    assert control._tracking is not None and control.friction_reserve is not None
+    assert control._tracking.margin == control.acceleration_margin
+    control.braking(BRAKE_FRACTION)
+    assert control._tracking_bounds() is None  # the braking boxes set their own on a tick
+
+
+def _executed_jerk_ratio(result, robot) -> float:
+    """The largest executed joint jerk over its limit, from the simulator's velocities alone:
+    second differences of ``dq`` over ``dt^2`` (independent of the summary's derived fields)."""
+    dq = result.log["dq"]
+    jerk = np.diff(dq, n=2, axis=0) / DT**2
+    return float(np.max(np.abs(jerk) / robot.limits.j_max))
+
+
+def _table_touch(robot, noise, seed, **settings):
+    from executor.execution import execute
+    from executor.plan import load_plan
+    from executor.settings import ExecutorSettings
+    from tests.executor_helpers import TABLE_TOUCH
+    return execute(load_plan(TABLE_TOUCH), ExecutorSettings(
+        plant="panda", plots=False, seed=seed, measurement_noise_std=noise, **settings),
+        robot=robot)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("settings", [{"mismatch": 0.3}, {"friction_feedforward": True}],
+                         ids=["mismatch", "friction_feedforward"])
+def test_table_touch_at_three_milliradians_keeps_the_jerk_limit(robot, settings):
+    """The two runs whose finish phase crossed joint 6's jerk limit without the tracking
+    reserve (1.007x with ``--mismatch 0.3``, 1.034x with the friction feedforward, seed 3):
+    every executed jerk within its limit, the run ``ok``, tracking as before (0.701, 0.706 mm
+    RMS)."""
+    result = _table_touch(robot, 3e-3, 3, **settings)
+    s = result.summary
+    assert s["status"] == "ok" and s["n_limit_violations"] == 0
+    assert s["joint_jerk_peak_ratio"] <= 1.0
+    assert _executed_jerk_ratio(result, robot) <= 1.0
+    assert s["tracking_rms_mm"] < 0.75
+
+
+@pytest.mark.slow
+def test_noisy_table_touch_keeps_the_jerk_limit_over_random_draws(robot):
+    """Seeded draws at 0.5, 1 and 3 mrad of encoder noise, each with a mismatch up to 0.1 (the
+    plant's inertia then differs from the model's by up to 10 %, which the reserve does not
+    cover: docs/design.md), a random seed and the friction feedforward on or off: every run
+    ``ok`` with every executed jerk within its limit."""
+    rng = np.random.default_rng(2027)
+    for noise in (5e-4, 1e-3, 3e-3):
+        mismatch, seed = float(rng.uniform(0.0, 0.1)), int(rng.integers(1000))
+        feedforward = bool(rng.integers(2))
+        result = _table_touch(robot, noise, seed, mismatch=mismatch,
+                              friction_feedforward=feedforward)
+        draw = (noise, mismatch, seed, feedforward)
+        assert result.summary["status"] == "ok", draw
+        assert result.summary["limit_violations"]["joint_jerk"] == 0, draw
+        assert _executed_jerk_ratio(result, robot) <= 1.0, draw

@@ -13,12 +13,15 @@ import pinocchio as pin
 import pytest
 
 import executor.loop as loop_module
+from executor.deficit_sensing import DeficitSensing
 from executor.disturbance import DISTURBANCE_FRACTION, AccelerationObserver
 from executor.execution import execute
 from executor.joint_control import JointTorqueControl
 from executor.joint_control_fused import FusedJointTorqueControl
+from executor.noise_margin import noise_margins
 from executor.plan import load_plan
 from executor.plant_friction import GazFriction
+from executor.sensing import DEFICIT_STEP_STD, DeficitKalmanFilter
 from executor.settings import ExecutorSettings
 from tests.executor_helpers import CIRCLE, TABLE_TOUCH
 
@@ -61,12 +64,26 @@ def _state(control: JointTorqueControl) -> tuple:
 
 
 def _pair(robot, observer: bool, rate: float | None, friction: bool, margins=(0.0, 0.0),
-          d_fraction: float = DISTURBANCE_FRACTION):
+          d_fraction: float = DISTURBANCE_FRACTION, noise: float = 0.0):
     def build(cls):
         obs = (AccelerationObserver(DT, d_fraction * robot.limits.tau_max, delay_periods=1)
                if observer else None)
-        return cls(robot, 2500.0, 100.0, DT, GazFriction() if friction else None, rate, obs,
-                   *margins)
+        est = None
+        if noise:
+            # The deficit filter the loop attaches under noise, and its margins: the tracking
+            # reserve then runs (built at the reset, as the loop's start does).
+            est = DeficitKalmanFilter(noise, 2.0, DT, np.random.default_rng(0),
+                                      deficit_step_std=DEFICIT_STEP_STD)
+            margins_ = noise_margins(noise, est.gain, obs.time_constant, DT)
+        else:
+            margins_ = margins
+        control = cls(robot, 2500.0, 100.0, DT, GazFriction() if friction else None, rate, obs,
+                      *margins_)
+        if est is not None:
+            DeficitSensing(est, obs, robot.model, robot.data)
+            control.reset()
+            assert control._tracking is not None
+        return control
     return build(JointTorqueControl), build(FusedJointTorqueControl)
 
 
@@ -94,6 +111,10 @@ CONFIGS = {
                                         margins=(1.2, 900.0)),
     "tight observer bound": dict(observer=True, rate=1000.0, friction=False, d_fraction=0.005),
     "observer, no rate limit, friction": dict(observer=True, rate=None, friction=True),
+    "panda preset, 3 mrad, tracking reserve": dict(observer=True, rate=1000.0, friction=False,
+                                                   noise=3e-3),
+    "panda preset, 1 mrad, tracking reserve, friction": dict(observer=True, rate=1000.0,
+                                                             friction=True, noise=1e-3),
     "ideal preset": dict(observer=False, rate=None, friction=False),
     "rate limit only": dict(observer=False, rate=1000.0, friction=True),
 }
@@ -104,7 +125,7 @@ def test_the_fast_path_is_the_plain_control(robot, name):
     """Bit for bit until the observer's bound first binds, to :data:`RTOL` from then on."""
     plain, fused = _pair(robot, **CONFIGS[name])
     rng = np.random.default_rng(7)
-    seen = {"limited": 0, "torque": 0, "bounded": 0}
+    seen = {"limited": 0, "torque": 0, "bounded": 0, "reserve exact": 0, "reserve test": 0}
     exact, worst = True, 0.0
     rtol = RTOL if CONFIGS[name]["rate"] is None else RTOL_TORQUE_QP
     for k, tick in enumerate(_ticks(robot, rng, 600)):
@@ -114,6 +135,10 @@ def test_the_fast_path_is_the_plain_control(robot, name):
         elif k % 100 == 60:
             for control in (plain, fused):
                 control.braking(0.8)
+        if plain.observer is not None and plain.observer.source is not None:
+            # The deficit filter's reading, the same for both (the loop sets it by sensing).
+            deficit = (rng.normal(0.0, 2.0, 7) * rng.choice([1.0, 1.0, 300.0])).tolist()
+            plain.observer.source.deficit = fused.observer.source.deficit = deficit
         torque_before = plain.n_torque_limited
         bounded_before = 0 if plain.observer is None else plain.observer.n_bounded
         a, b = plain.command(*tick), fused.command(*tick)
@@ -131,6 +156,9 @@ def test_the_fast_path_is_the_plain_control(robot, name):
                 assert np.all(error <= rtol), k
                 worst = max(worst, float(np.max(error, initial=0.0)))
         seen["limited"] += a[3]
+        if plain._sent_box is None and plain._tracking is not None:
+            seen["reserve test"] += plain._tracking_box is not None
+            seen["reserve exact"] += plain._brake_bounds is not None
         seen["torque"] += plain.n_torque_limited > torque_before
         seen["bounded"] += plain.observer is not None and plain.observer.n_bounded > bounded_before
     # The random ticks reached the branches compared.
@@ -140,6 +168,10 @@ def test_the_fast_path_is_the_plain_control(robot, name):
         assert seen["torque"] > 10
     if CONFIGS[name]["observer"]:
         assert seen["bounded"] > 10
+    if CONFIGS[name].get("noise"):
+        # The tracking reserve's exact cut (these ticks are far off; its cheap test passes on
+        # quiet ticks, compared over the whole noisy runs below).
+        assert seen["reserve exact"] > 100
 
 
 def test_the_compensating_torque_is_the_mass_matrix_times_z(robot):
