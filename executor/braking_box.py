@@ -121,14 +121,20 @@ class BrakingBoxes:
             room = jdt - (room if room > 0.0 else -room)
             if not room >= slack:   # a NaN sets it too: then nothing passes the test
                 slack = room
-        slopes, reach = tracking.slopes(dq, previous)
-        change = None
+        change, fed = None, 0.0
         if ff is not None:
             ff = ff.tolist()
             if self._ff_prev is not None:
                 change = [a - b for a, b in zip(ff, self._ff_prev, strict=True)]
-                reach += tracking.feedforward_reach(change)
+                fed = tracking.feedforward_reach(change)
             self._ff_prev = ff
+        # The law's peak slope on every joint first (no exp), then the band's slopes.
+        reach = tracking.peak_reach(previous) + fed
+        if reach <= slack:
+            self._brake_bounds, self._tracking_box = None, (reach, d)
+            return False
+        slopes, reach = tracking.slopes(dq, previous)
+        reach += fed
         if reach <= slack:
             self._brake_bounds, self._tracking_box = None, (reach, d)
             return False

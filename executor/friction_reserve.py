@@ -202,6 +202,7 @@ class TrackingReserve:
         self._joints = [(-p, reserve.band + PREDICT_STEPS * dt * a, al, 0.25 * a_ * al, dt * k)
                         for p, a, al, a_, k in zip(law._phi_list, a_box, law._alpha_list,
                                                    law._a_list, self.bound, strict=True)]
+        self._peak = [j[3] * j[4] for j in self._joints]   # dt K_i A_i alpha_i / 4
 
     def slopes(self, dq: Sequence[float], u: Sequence[float]) -> tuple[list[float], float]:
         """``(s^, R^)``: the slope bounds (N m s/rad; equal to :func:`law_slope_bound` over
@@ -222,6 +223,12 @@ class TrackingReserve:
             append(s)
             reach += dtk * s * ((x if x > 0.0 else -x) + m)
         return out, reach
+
+    def peak_reach(self, u: Sequence[float]) -> float:
+        """``R^`` with every joint at the law's peak slope ``A alpha / 4`` (rad/s^2 per tick):
+        a bound of :meth:`slopes`' without an ``exp``, tried first."""
+        m = self.margin
+        return sum(k * ((x if x > 0.0 else -x) + m) for k, x in zip(self._peak, u, strict=True))
 
     def feedforward_reach(self, change: Sequence[float]) -> float:
         """``F^`` (rad/s^2 per tick) of the feedforward's change ``df`` (N m)."""

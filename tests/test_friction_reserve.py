@@ -237,7 +237,8 @@ def test_the_inverse_inertia_bound_holds_over_the_joint_space(robot):
 
 def test_the_tracking_slopes_and_reach_are_the_law_slope_bound(robot):
     """The one-loop slopes equal :func:`law_slope_bound` over ``dq +- (k sigma_v + 2 dt a)``,
-    and ``R^`` equals ``dt sum_i K_i s^_i (|u_i| + m)`` in NumPy."""
+    ``R^`` equals ``dt sum_i K_i s^_i (|u_i| + m)`` in NumPy, and the peak-slope reach tried
+    first is that sum at ``A alpha / 4``, never below ``R^``."""
     tracking, reserve, a_box = _tracking(robot)
     law, rng = GazFriction(), np.random.default_rng(12)
     half = reserve.band + PREDICT_STEPS * DT * a_box
@@ -250,6 +251,10 @@ def test_the_tracking_slopes_and_reach_are_the_law_slope_bound(robot):
         assert reach == pytest.approx(
             DT * np.sum(np.array(INVERSE_INERTIA_BOUND) * expected * (np.abs(u) + 1.2)),
             rel=1e-12)
+        peak = DT * np.sum(np.array(INVERSE_INERTIA_BOUND) * law.a * law.alpha / 4
+                           * (np.abs(u) + 1.2))
+        assert tracking.peak_reach(u.tolist()) == pytest.approx(peak, rel=1e-12)
+        assert reach <= tracking.peak_reach(u.tolist()) * (1 + 1e-12)
 
 
 def test_the_tracking_bounds_are_the_braking_ones_and_bound_by_the_reach(robot):
