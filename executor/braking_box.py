@@ -153,6 +153,19 @@ class BrakingBoxes:
         self._brake_bounds = (lo, hi)
         return cut
 
+    def _keeps_tracking_box(self, x: Sequence[float]) -> bool:
+        """Whether the command ``x`` (rad/s^2) keeps this tick's tracking reserve (the exact
+        bounds, or the cheap test's box ``|x_j + d_j| <= j dt - R^ - F^``); True if none
+        ran. For the torque QP's solution."""
+        if self._brake_bounds is not None:
+            lo, hi = self._brake_bounds
+            return all(b <= v <= t for v, b, t in zip(x, lo, hi, strict=True))
+        if self._tracking_box is None:
+            return True
+        reach, d = self._tracking_box
+        return all(-jdt + reach <= v + dj <= jdt - reach
+                   for v, dj, (_, jdt, _, _) in zip(x, d, self._joints, strict=True))
+
     def _tracking_bounds(self) -> tuple | None:
         """The bounds on ``u`` (rad/s^2) this tick's cuts amount to, for the torque QP: the
         braking boxes', the exact tracking reserve's, or where the cheap test passed the box

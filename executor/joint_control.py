@@ -353,7 +353,16 @@ class JointTorqueControl(BrakingBoxes):
         bound = np.concatenate([t_hi - h, h - t_lo])
         n = u.size
         boxes = [(lo, hi), (-self._a, self._a)]
-        bounds = self._tracking_bounds()
+        bounds = self._brake_bounds if self._sent_box is not None else None
+        if self._sent_box is None and self._tracking is not None:
+            # Tracking under noise: the solution nearest u without the reserve's box mostly
+            # keeps it (then it is the solution with it); checked, else the box as braking.
+            x = qpsolvers.solve_qp(np.eye(n), -u, G, bound, lb=lo, ub=hi, solver="daqp")
+            if x is not None and np.all(np.isfinite(x)):
+                x = x.tolist()
+                if self._keeps_tracking_box(x):
+                    return x
+            bounds = self._tracking_bounds()
         if bounds is not None:
             # Braking: the cuts of this tick's braking boxes first (_within_braking_boxes);
             # tracking under noise, the tracking reserve's (_within_tracking_reserve).
