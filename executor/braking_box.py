@@ -102,23 +102,25 @@ class BrakingBoxes:
         tau_ff,k-1)`` kept within ``[-j dt + R-, j dt - R+]`` (``ff``: this tick's
         feedforward, N m, or None).
 
-        First the cheap test (:class:`executor.friction_reserve.TrackingReserve`): where every
-        joint's ``|c_k - c_{k-1}| <= j dt - R^ - F^``, the exact cut would change nothing, and
-        neither ``M^-1`` nor the exact bounds are computed; the torque QP then keeps that
-        narrower box (:meth:`_tracking_bounds`). Else the exact bounds, in plain floats.
+        First the cheap tests (:class:`executor.friction_reserve.TrackingReserve`): where every
+        joint's ``|c_k - c_{k-1}| <= j dt - R^ - F^`` (or the per-row bound in place of ``R^ +
+        F^``), the exact cut would change nothing, and neither ``M^-1`` nor the exact bounds
+        are computed; the torque QP then keeps that narrower box (:meth:`_tracking_bounds`).
+        Else the exact bounds, in plain floats.
         Whether any was cut; the bounds on ``u`` are kept in ``_brake_bounds`` for the torque
         QP. Docs: docs/design.md, "The friction's jerk while tracking"."""
         tracking, previous, obs = self._tracking, self.u, self.observer
         beta = obs.smoothing
         # d_j: the sent change is u_j + d_j (the observer's next step less the last sent);
         # slack: the least room any joint's change leaves in its jerk box.
-        d, slack = [], math.inf
+        d, rooms, slack = [], [], math.inf
         for x, (_, jdt, _, _), zj, wj, cj in zip(u, self._joints, obs.z, obs.source.deficit,
                                                  self.sent, strict=True):
             dj = zj + beta * (wj - zj) - cj
             d.append(dj)
             room = x + dj
             room = jdt - (room if room > 0.0 else -room)
+            rooms.append(room)
             if not room >= slack:   # a NaN sets it too: then nothing passes the test
                 slack = room
         change, fed = None, 0.0
@@ -138,6 +140,10 @@ class BrakingBoxes:
         if reach <= slack:
             self._brake_bounds, self._tracking_box = None, (reach, d)
             return False
+        rows = tracking.row_reach(slopes, previous, change)
+        if all(r <= room for r, room in zip(rows, rooms, strict=True)):
+            self._brake_bounds, self._tracking_box = None, (rows, d)
+            return False
         self._tracking_box = None
         data = getattr(self, "_minv_data", None)
         if data is None:
@@ -155,25 +161,27 @@ class BrakingBoxes:
 
     def _keeps_tracking_box(self, x: Sequence[float]) -> bool:
         """Whether the command ``x`` (rad/s^2) keeps this tick's tracking reserve (the exact
-        bounds, or the cheap test's box ``|x_j + d_j| <= j dt - R^ - F^``); True if none
-        ran. For the torque QP's solution."""
+        bounds, or the cheap test's box ``|x_j + d_j| <= j dt - r_j``, ``r_j`` the reach that
+        passed it); True if none ran. For the torque QP's solution."""
         if self._brake_bounds is not None:
             lo, hi = self._brake_bounds
             return all(b <= v <= t for v, b, t in zip(x, lo, hi, strict=True))
         if self._tracking_box is None:
             return True
         reach, d = self._tracking_box
-        return all(-jdt + reach <= v + dj <= jdt - reach
-                   for v, dj, (_, jdt, _, _) in zip(x, d, self._joints, strict=True))
+        if not isinstance(reach, list):
+            reach = [reach] * len(d)
+        return all(-jdt + r <= v + dj <= jdt - r for v, dj, (_, jdt, _, _), r in zip(
+            x, d, self._joints, reach, strict=True))
 
     def _tracking_bounds(self) -> tuple | None:
         """The bounds on ``u`` (rad/s^2) this tick's cuts amount to, for the torque QP: the
         braking boxes', the exact tracking reserve's, or where the cheap test passed the box
-        ``|u_j + d_j| <= j dt - R^ - F^`` within ``[-a, a]`` (arrays); None if none ran."""
+        ``|u_j + d_j| <= j dt - r_j`` within ``[-a, a]`` (arrays); None if none ran."""
         if self._brake_bounds is not None or self._tracking_box is None:
             return self._brake_bounds
         reach, d = self._tracking_box
-        d = np.array(d)
+        reach, d = np.asarray(reach), np.array(d)
         return np.maximum(-self._a, reach - self._jdt - d), np.minimum(self._a,
                                                                        self._jdt - reach - d)
 

@@ -161,27 +161,35 @@ class FrictionReserve:
         return (np.abs(inverse_inertia) @ (slope * spread)).tolist()
 
 
-#: Per joint ``i``: a bound of ``max_j |(M(q)^-1)_ji|`` over the joint limits of the Panda
-#: model (1/(kg m^2)): twice the largest over 20000 uniform configurations (31.4, 6.8, 56.3,
-#: 11.7, 84.4, 43.2, 204.7; tests/test_friction_reserve.py samples others). With it the
-#: tracking reserve bounds its bounds without ``M^-1``.
-INVERSE_INERTIA_BOUND = (63.0, 14.0, 113.0, 24.0, 169.0, 87.0, 410.0)
+#: A bound ``K_ji`` of ``|(M(q)^-1)_ji|`` over the joint limits of the Panda model (1/(kg
+#: m^2)): twice the largest over 20000 uniform configurations, rounded up to two digits
+#: (tests/test_friction_reserve.py samples others). With it the tracking reserve bounds its
+#: bounds without ``M^-1``.
+INVERSE_INERTIA_BOUND = (
+    (54.0, 3.3, 63.0, 16.0, 29.0, 16.0, 13.0),
+    (3.3, 5.0, 13.0, 8.0, 14.0, 8.5, 7.3),
+    (63.0, 13.0, 120.0, 21.0, 71.0, 30.0, 27.0),
+    (16.0, 8.0, 21.0, 21.0, 24.0, 24.0, 20.0),
+    (29.0, 14.0, 71.0, 24.0, 170.0, 37.0, 120.0),
+    (16.0, 8.5, 30.0, 24.0, 37.0, 87.0, 28.0),
+    (13.0, 7.3, 27.0, 20.0, 120.0, 28.0, 410.0),
+)
 
 
 class TrackingReserve:
     """:class:`FrictionReserve`'s bounds on tracking ticks, in plain floats, and a bound of
     them that needs no ``M^-1`` (docs/design.md, "The friction's jerk while tracking").
 
-    With ``K_i`` (:data:`INVERSE_INERTIA_BOUND`) bounding column ``i`` of ``M^-1``, every
-    row of ``R-``, ``R+`` (module docstring) is at most
-
-    ``R^ = dt sum_i K_i s^_i (|u_i| + m)``
-
-    and the sent acceleration's part from the friction feedforward's change, ``M^-1 df``
-    (``df_i = tau_ff,i,k - tau_ff,i,k-1``, N m), at most ``F^ = sum_i K_i |df_i|`` (rad/s^2
-    per tick both): where the command keeps the box narrowed by ``R^ + F^`` on every joint,
-    the exact box would not cut it. ``s^_i`` is the law's largest slope over ``dq_i +- (k
-    sigma_v + PREDICT_STEPS dt a_i)`` (``a_i`` the tracking box), one ``exp`` per joint.
+    With ``K_ji >= |(M^-1)_ji|`` (:data:`INVERSE_INERTIA_BOUND`), row ``j`` of ``R-``,
+    ``R+`` (module docstring) is at most ``dt sum_i K_ji s^_i (|u_i| + m)`` and of the sent
+    acceleration's part from the friction feedforward's change, ``M^-1 df`` (``df_i =
+    tau_ff,i,k - tau_ff,i,k-1``, N m), at most ``sum_i K_ji |df_i|`` (rad/s^2 per tick): where
+    the command keeps the box narrowed by their sum on joint ``j``, the exact box would not cut
+    it. Three such tests, each dearer and tighter: with ``K_i = max_j K_ji`` the same on every
+    joint, ``R^ = dt sum_i K_i s^_i (|u_i| + m)`` and ``F^ = sum_i K_i |df_i|``, first at the
+    law's peak slope (:meth:`peak_reach`, no ``exp``), then at ``s^_i``, the law's largest
+    slope over ``dq_i +- (k sigma_v + PREDICT_STEPS dt a_i)`` (``a_i`` the tracking box, one
+    ``exp`` per joint; :meth:`slopes`); then per row (:meth:`row_reach`).
 
     Parameters
     ----------
@@ -197,7 +205,9 @@ class TrackingReserve:
                  margin: float) -> None:
         law, dt = reserve.friction, reserve.dt
         self.dt, self.margin = dt, float(margin)
-        self.bound = list(INVERSE_INERTIA_BOUND[:len(a_box)])
+        n = len(a_box)
+        self._rows = [list(row[:n]) for row in INVERSE_INERTIA_BOUND[:n]]
+        self.bound = [max(col) for col in zip(*self._rows, strict=True)]
         # Per joint: (-phi, half width of the band, alpha, A alpha / 4, dt K).
         self._joints = [(-p, reserve.band + PREDICT_STEPS * dt * a, al, 0.25 * a_ * al, dt * k)
                         for p, a, al, a_, k in zip(law._phi_list, a_box, law._alpha_list,
@@ -229,6 +239,16 @@ class TrackingReserve:
         a bound of :meth:`slopes`' without an ``exp``, tried first."""
         m = self.margin
         return sum(k * ((x if x > 0.0 else -x) + m) for k, x in zip(self._peak, u, strict=True))
+
+    def row_reach(self, slopes: Sequence[float], u: Sequence[float],
+                  change: Sequence[float] | None) -> list[float]:
+        """Per joint ``j``, ``dt sum_i K_ji s^_i (|u_i| + m) + sum_i K_ji |df_i|`` (rad/s^2 per
+        tick; ``change`` ``df`` in N m, None: no feedforward)."""
+        dt, m = self.dt, self.margin
+        weight = [dt * s * ((x if x > 0.0 else -x) + m) for s, x in zip(slopes, u, strict=True)]
+        if change is not None:
+            weight = [w + (d if d > 0.0 else -d) for w, d in zip(weight, change, strict=True)]
+        return [sum(k * w for k, w in zip(row, weight, strict=True)) for row in self._rows]
 
     def feedforward_reach(self, change: Sequence[float]) -> float:
         """``F^`` (rad/s^2 per tick) of the feedforward's change ``df`` (N m)."""

@@ -218,12 +218,13 @@ def _upper(minv):
 
 
 def test_the_inverse_inertia_bound_holds_over_the_joint_space(robot):
-    """``K_i`` bounds ``|(M^-1)_ji|`` over configurations drawn afresh (uniform within the
+    """``K_ji`` bounds ``|(M^-1)_ji|`` over configurations drawn afresh (uniform within the
     limits, and the limits' corners on the three most coupled wrist and elbow joints), with
     room: at most 0.75 of it anywhere, so the bound is not at the edge of what was sampled."""
     lim, rng = robot.limits, np.random.default_rng(11)
     bound = np.array(INVERSE_INERTIA_BOUND)
-    worst = np.zeros(7)
+    np.testing.assert_array_equal(bound, bound.T)
+    worst = np.zeros((7, 7))
     qs = [lim.q_min + rng.random(7) * (lim.q_max - lim.q_min) for _ in range(3000)]
     for corner in range(8):
         q = 0.5 * (lim.q_min + lim.q_max)
@@ -231,7 +232,7 @@ def test_the_inverse_inertia_bound_holds_over_the_joint_space(robot):
             q[j] = lim.q_max[j] if corner >> k & 1 else lim.q_min[j]
         qs.append(q)
     for q in qs:
-        worst = np.maximum(worst, np.abs(_inverse_inertia(robot, q)).max(axis=0))
+        worst = np.maximum(worst, np.abs(_inverse_inertia(robot, q)))
     assert np.all(worst <= 0.75 * bound), worst / bound
 
 
@@ -249,9 +250,9 @@ def test_the_tracking_slopes_and_reach_are_the_law_slope_bound(robot):
         expected = law_slope_bound(law, (dq - half).tolist(), (dq + half).tolist())
         np.testing.assert_allclose(slopes, expected, rtol=1e-12, atol=1e-300)
         assert reach == pytest.approx(
-            DT * np.sum(np.array(INVERSE_INERTIA_BOUND) * expected * (np.abs(u) + 1.2)),
+            DT * np.sum(np.max(INVERSE_INERTIA_BOUND, axis=0) * expected * (np.abs(u) + 1.2)),
             rel=1e-12)
-        peak = DT * np.sum(np.array(INVERSE_INERTIA_BOUND) * law.a * law.alpha / 4
+        peak = DT * np.sum(np.max(INVERSE_INERTIA_BOUND, axis=0) * law.a * law.alpha / 4
                            * (np.abs(u) + 1.2))
         assert tracking.peak_reach(u.tolist()) == pytest.approx(peak, rel=1e-12)
         assert reach <= tracking.peak_reach(u.tolist()) * (1 + 1e-12)
@@ -260,8 +261,8 @@ def test_the_tracking_slopes_and_reach_are_the_law_slope_bound(robot):
 def test_the_tracking_bounds_are_the_braking_ones_and_bound_by_the_reach(robot):
     """In plain floats from the upper triangle, ``(R-, R+)`` equal
     :meth:`FrictionReserve.bounds` (NumPy, whole ``M^-1``) at the tracking box, the offset is
-    ``M^-1 df``, and the cheap reach bounds both on every row: ``max(R-, R+) <= R^`` and
-    ``|M^-1 df| <= F^``."""
+    ``M^-1 df``, and the cheap reaches bound both on every row: ``max(R-, R+) <= R^``,
+    ``|M^-1 df| <= F^``, their sum within the per-row reach, which is within ``R^ + F^``."""
     tracking, reserve, a_box = _tracking(robot)
     lim, law, rng = robot.limits, GazFriction(), np.random.default_rng(13)
     for _ in range(200):
@@ -279,6 +280,12 @@ def test_the_tracking_bounds_are_the_braking_ones_and_bound_by_the_reach(robot):
         np.testing.assert_allclose(offset, minv @ change, rtol=1e-12, atol=1e-14)
         assert max(max(r_minus), max(r_plus)) <= reach
         assert np.max(np.abs(minv @ change)) <= tracking.feedforward_reach(change.tolist())
+        rows = np.array(tracking.row_reach(slopes, u.tolist(), change.tolist()))
+        weight = DT * np.array(slopes) * (np.abs(u) + 1.2) + np.abs(change)
+        np.testing.assert_allclose(rows, np.array(INVERSE_INERTIA_BOUND) @ weight, rtol=1e-12)
+        ff_part = np.abs(minv @ change)
+        assert np.all(np.maximum(r_minus, r_plus) + ff_part <= rows * (1 + 1e-12))
+        assert np.all(rows <= reach + tracking.feedforward_reach(change.tolist()) + 1e-12)
 
 
 def test_the_tracking_bounds_hold_the_friction_change_by_brute_force(robot):
