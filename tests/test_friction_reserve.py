@@ -1,6 +1,8 @@
 """The friction's change reserved in the braking jerk box under noise: the law's slope bound
 against finite differences, the reserve against a brute-force sampling of the friction's
-change, its feasibility, and the noise-free path left alone."""
+change, its feasibility, and the noise-free path left alone; the same reserve on tracking ticks
+(its plain-float bounds against the NumPy ones and a brute force, its cheap tests against the
+exact cut, and noisy table-touch runs within the jerk limit)."""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from executor.brake import BRAKE_FRACTION
 from executor.braking_box import PREDICT_STEPS
 from executor.deficit_sensing import DeficitSensing
 from executor.disturbance import AccelerationObserver
+from executor.execution import execute
 from executor.friction_reserve import (
     INVERSE_INERTIA_BOUND,
     FrictionReserve,
@@ -21,8 +24,11 @@ from executor.friction_reserve import (
 )
 from executor.joint_control import BRAKE_HEADROOM, COMMAND_MARGIN, JointTorqueControl
 from executor.noise_margin import MARGIN_SIGMAS, noise_margins, velocity_noise_std
+from executor.plan import load_plan
 from executor.plant_friction import GazFriction
 from executor.sensing import DEFICIT_STEP_STD, DeficitKalmanFilter
+from executor.settings import ExecutorSettings
+from tests.executor_helpers import TABLE_TOUCH
 
 DT = 1e-3
 
@@ -430,10 +436,7 @@ def _executed_jerk_ratio(result, robot) -> float:
 
 
 def _table_touch(robot, noise, seed, **settings):
-    from executor.execution import execute
-    from executor.plan import load_plan
-    from executor.settings import ExecutorSettings
-    from tests.executor_helpers import TABLE_TOUCH
+    """The shipped table touch on the panda plant at ``noise`` (rad), its seed and settings."""
     return execute(load_plan(TABLE_TOUCH), ExecutorSettings(
         plant="panda", plots=False, seed=seed, measurement_noise_std=noise, **settings),
         robot=robot)
