@@ -46,10 +46,12 @@ F^`` the exact cut would leave the command as it is, and nothing more runs (docs
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 
 import numpy as np
+import pinocchio as pin
 
 from executor.braking_box import PREDICT_STEPS
 from executor.noise_margin import MARGIN_SIGMAS, velocity_noise_std
@@ -176,6 +178,35 @@ INVERSE_INERTIA_BOUND = (
 )
 
 
+def inverse_inertia_bound(model) -> list[list[float]]:
+    """``K_ji >= |(M(q)^-1)_ji|`` over the joint space for a Pinocchio ``model`` of the Panda
+    (1/(kg m^2)).
+
+    example-robot-data's arm: :data:`INVERSE_INERTIA_BOUND`. That arm with bodies added (a
+    known payload, :func:`executor.plants.controller_model`, the arm's inertials kept): its
+    mass matrix is ``M + dM`` with ``dM`` positive semidefinite, so ``(M + dM)^-1 <= M^-1``
+    and its diagonal stays within the table's, and ``|(A)_ji| <= sqrt(A_jj A_ii)`` for a
+    positive definite ``A`` gives the rows ``sqrt(K_jj K_ii)``. Told apart by the total mass
+    (kg); a lighter model has no bound here (ValueError).
+    """
+    mass, nominal = pin.computeTotalMass(model), _nominal_mass()
+    table = [list(row) for row in INVERSE_INERTIA_BOUND]
+    if abs(mass - nominal) <= 1e-9 * nominal:
+        return table
+    if mass > nominal:
+        return [[math.sqrt(kj[j] * table[i][i]) for i in range(len(table))]
+                for j, kj in enumerate(table)]
+    raise ValueError(f"no inverse-inertia bound for a model of {mass:.4f} kg, lighter than "
+                     f"the Panda's {nominal:.4f} kg")
+
+
+@functools.cache
+def _nominal_mass() -> float:
+    from controllers.panda import PandaModel  # the arm the table was sampled on
+
+    return float(pin.computeTotalMass(PandaModel().model))
+
+
 class TrackingReserve:
     """:class:`FrictionReserve`'s bounds on tracking ticks, in plain floats, and a bound of
     them that needs no ``M^-1`` (docs/design.md, "The friction's jerk while tracking").
@@ -199,14 +230,18 @@ class TrackingReserve:
         The tracking box's acceleration bound per joint (rad/s^2).
     margin : float
         ``m``: the noise margin on the acceleration (rad/s^2), >= 0.
+    bound : sequence of sequence of float, optional
+        ``K`` (1/(kg m^2)), :func:`inverse_inertia_bound` of the controller's model; default
+        :data:`INVERSE_INERTIA_BOUND`.
     """
 
     def __init__(self, reserve: FrictionReserve, a_box: Sequence[float],
-                 margin: float) -> None:
+                 margin: float, bound: Sequence[Sequence[float]] | None = None) -> None:
         law, dt = reserve.friction, reserve.dt
         self.dt, self.margin = dt, float(margin)
         n = len(a_box)
-        self._rows = [list(row[:n]) for row in INVERSE_INERTIA_BOUND[:n]]
+        table = INVERSE_INERTIA_BOUND if bound is None else bound
+        self._rows = [[float(k) for k in row[:n]] for row in table[:n]]
         self.bound = [max(col) for col in zip(*self._rows, strict=True)]
         # Per joint: (-phi, half width of the band, alpha, A alpha / 4, dt K).
         self._joints = [(-p, reserve.band + PREDICT_STEPS * dt * a, al, 0.25 * a_ * al, dt * k)
@@ -296,4 +331,4 @@ def friction_reserve_for(source, dt: float) -> FrictionReserve | None:
 
 
 __all__ = ["INVERSE_INERTIA_BOUND", "FrictionReserve", "TrackingReserve",
-           "friction_reserve_for", "law_slope_bound"]
+           "friction_reserve_for", "inverse_inertia_bound", "law_slope_bound"]

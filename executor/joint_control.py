@@ -64,7 +64,12 @@ from executor.brake import BRAKE_FLOOR, BRAKE_FRACTION
 from executor.braking_box import BrakingBoxes
 from executor.disturbance import AccelerationObserver
 from executor.errors import SettingsError
-from executor.friction_reserve import FrictionReserve, TrackingReserve, friction_reserve_for
+from executor.friction_reserve import (
+    FrictionReserve,
+    TrackingReserve,
+    friction_reserve_for,
+    inverse_inertia_bound,
+)
 
 _array = np.array
 _rnea = pin.rnea
@@ -229,7 +234,8 @@ class JointTorqueControl(BrakingBoxes):
             self.friction_reserve = friction_reserve_for(self.observer.source, self.dt)
         if self.friction_reserve is not None:
             self._tracking = TrackingReserve(self.friction_reserve, self._track[0],
-                                             self.acceleration_margin)
+                                             self.acceleration_margin,
+                                             inverse_inertia_bound(self.model))
 
     def _limited_acceleration(self, q: Sequence[float], dq: Sequence[float],
                               q_ref: Sequence[float], dq_ref: Sequence[float],

@@ -20,12 +20,14 @@ from executor.friction_reserve import (
     FrictionReserve,
     TrackingReserve,
     friction_reserve_for,
+    inverse_inertia_bound,
     law_slope_bound,
 )
 from executor.joint_control import BRAKE_HEADROOM, COMMAND_MARGIN, JointTorqueControl
 from executor.noise_margin import MARGIN_SIGMAS, noise_margins, velocity_noise_std
 from executor.plan import load_plan
 from executor.plant_friction import GazFriction
+from executor.plants import controller_model
 from executor.sensing import DEFICIT_STEP_STD, DeficitKalmanFilter
 from executor.settings import ExecutorSettings
 from tests.executor_helpers import TABLE_TOUCH
@@ -240,6 +242,34 @@ def test_the_inverse_inertia_bound_holds_over_the_joint_space(robot):
     for q in qs:
         worst = np.maximum(worst, np.abs(_inverse_inertia(robot, q)))
     assert np.all(worst <= 0.75 * bound), worst / bound
+
+
+@pytest.mark.parametrize("mass_kg", [0.5, 3.0])
+def test_the_bound_of_a_known_payload_model_holds_over_the_joint_space(robot, mass_kg):
+    """The controller's model with a known payload (heavier, so its ``M^-1`` is below the
+    arm's) gets the rows ``sqrt(K_jj K_ii)``; they bound its ``|(M^-1)_ji|`` over fresh
+    random configurations, and the arm's own model keeps the sampled table."""
+    settings = ExecutorSettings(plant="panda", payload_mass_kg=mass_kg,
+                                payload_com_m=(0.0, 0.0, 0.05), payload_known=True)
+    model = controller_model(settings)
+    assert pin.computeTotalMass(model.model) == pytest.approx(
+        pin.computeTotalMass(robot.model) + mass_kg, rel=1e-9)
+    bound = np.array(inverse_inertia_bound(model.model))
+    diagonal = np.diag(INVERSE_INERTIA_BOUND)
+    np.testing.assert_allclose(bound, np.sqrt(np.outer(diagonal, diagonal)), rtol=1e-12)
+    np.testing.assert_array_equal(inverse_inertia_bound(robot.model), INVERSE_INERTIA_BOUND)
+    lim, rng = model.limits, np.random.default_rng(13)
+    for _ in range(500):
+        q = lim.q_min + rng.random(7) * (lim.q_max - lim.q_min)
+        assert np.all(np.abs(_inverse_inertia(model, q)) <= bound)
+
+
+def test_a_model_lighter_than_the_arm_has_no_bound(robot):
+    """Below the arm's mass nothing bounds ``M^-1`` from the table: refused, with the masses."""
+    model = pin.buildModelFromUrdf(str(robot.urdf_path))
+    model.inertias[7].mass *= 0.5
+    with pytest.raises(ValueError, match="lighter than"):
+        inverse_inertia_bound(model)
 
 
 def test_the_tracking_slopes_and_reach_are_the_law_slope_bound(robot):
