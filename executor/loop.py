@@ -11,7 +11,8 @@ has four phases:
     Every tick: the shaper advances the Cartesian reference (ruckig), the differential-IK QP
     turns it into a joint velocity command, computed torque tracks the resulting joint
     reference within the joint limits, the plant steps, the tick is recorded, the new state is
-    estimated and checked.
+    estimated and checked. The chain shaper -> QP never sees the arm's state, so it is computed
+    a batch of ticks ahead (:mod:`executor.reference_batched`), with the same calls.
 ``finish``
     After the plan's last point the shaped reference comes to rest there, then is held briefly.
 ``stop``
@@ -52,6 +53,7 @@ from executor.plant import Plant
 from executor.plants import controller_friction, controller_observer, controller_rate_limit
 from executor.prepare import HOLD_S, RunSetup
 from executor.record import complete_rows
+from executor.reference_batched import BATCH_TICKS, BatchedReference, ReferenceChain
 from executor.runlog import (
     FINISH,
     QP_FAILED,
@@ -71,6 +73,8 @@ from executor.tcp_motion import tcp_motion
 
 #: Completed rows are written to the run folder's ``log.parts/`` every this many ticks.
 CHUNK_TICKS = 4096
+#: Ticks of the chain shaper -> QP computed at once (executor.reference_batched); 0: per tick.
+REFERENCE_BATCH_TICKS = BATCH_TICKS
 _ZERO3 = (0.0, 0.0, 0.0)
 _QP_STATUS = {"qp_infeasible": QP_INFEASIBLE, "qp_error": QP_FAILED}
 _array = np.array
@@ -193,6 +197,10 @@ class ControlLoop:
         self.wall_s = self.cpu_s = 0.0
         self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
         self._t_tick = self._wall0
+        # The chain shaper -> QP is open loop: computed a batch of ticks ahead (0: per tick).
+        self.chain = (BatchedReference(setup, shaper, controller, recorder.capacity,
+                                       REFERENCE_BATCH_TICKS) if REFERENCE_BATCH_TICKS
+                      else ReferenceChain(setup, shaper, controller))
 
     # -- the steps of a tick ---------------------------------------------------------------------
 
@@ -201,6 +209,7 @@ class ControlLoop:
         q0 = self.setup.q_start.tolist()
         self.plant.reset(q0)
         self.controller.reset(self.setup.q_start)
+        self.chain.reset(q0)
         self.joints.reset()
         q_true, dq_true = self.plant.state()
         q, dq = self.estimator.reset(q_true, dq_true)
@@ -224,18 +233,10 @@ class ControlLoop:
         """
         self._t_tick = time.perf_counter()
         state.qp_status, state.qp_us, state.shaping_limited = QP_NOT_RUN, 0.0, False
-        if state.phase == SETTLE:
-            return self._p0, _ZERO3, _ZERO3
         if state.phase != STOP:
             try:
-                unreachable = self.setup.unreachable_tick
-                if unreachable is not None and state.k + 1 >= unreachable:
-                    raise Fault("unreachable", f"IK finds no configuration for the plan from "
-                                f"t = {self.setup.unreachable_at_s:.3f} s (plan time) on: "
-                                "stopping where it leaves the workspace", state.i)
-                position, velocity, acceleration, state.shaping_limited = \
-                    self.shaper.advance(state.k + 1)
-                return position, velocity, acceleration
+                target, state.shaping_limited = self.chain.target(state.i, state.k, state.phase)
+                return target
             except (Fault, ShapingError) as exc:
                 self.stop(state, as_fault(exc, state.i))
         return state.shaped[0], _ZERO3, _ZERO3
@@ -243,22 +244,14 @@ class ControlLoop:
     def joint_reference(self, state: TickState, target: tuple) -> tuple[list, list]:
         """The joint reference of the next tick ``(q_next, dq_next)``: the QP's, or the brake's.
 
-        The QP's command is held for one period, so the feedforward that lands exactly on the
-        next shaped point is the secant velocity, and the target is this tick's.
+        ``tick_us`` is the time of the tick's shaping and QP (where they ran: in their batch),
+        or of its brake step.
         """
         if state.phase != STOP:
             try:
-                kr = min(max(state.k, 0), self._n_ref - 1)
-                rotations, omegas = self.setup.rotations, self.setup.omega
-                inv_dt = 1.0 / self.dt
-                secant = [(b - a) * inv_dt for a, b in zip(state.shaped[0], target[0],
-                                                           strict=True)]
-                q_next, dq, state.qp_us = self.controller.command(
-                    state.q_ref, state.shaped[0], secant,
-                    None if rotations is None else rotations[kr],
-                    None if omegas is None or state.phase != TRACK else omegas[kr].tolist())
-                state.qp_status = QP_OK
-                state.tick_us = 1e6 * (time.perf_counter() - self._t_tick)
+                q_next, dq, state.qp_us = self.chain.command(state.k, state.phase, state.q_ref,
+                                                             state.shaped[0], target[0])
+                state.qp_status, state.tick_us = QP_OK, self.chain.tick_us
                 return q_next, dq
             except (ControllerError, ShapingError) as exc:
                 fault = as_fault(exc, state.i)
@@ -341,7 +334,7 @@ class ControlLoop:
         if self.settings.gui:
             time.sleep(max(0.0, self._wall0 + (state.i + 1) * self.dt - time.perf_counter()))
         if ((state.phase == STOP and self.brake.done)
-                or (state.phase == FINISH and (self.shaper.at_rest
+                or (state.phase == FINISH and (self.chain.at_rest
                                                or state.k >= self._k_finish_max))):
             state.hold_left -= 1
             return state.hold_left <= 0
@@ -352,6 +345,7 @@ class ControlLoop:
     def stop(self, state: TickState, fault: Fault) -> None:
         """Abandon the Cartesian chain: brake from the known state and the last command."""
         self.fault, state.fault, state.phase = fault, fault, STOP
+        self.chain.discard()  # the ticks computed ahead are dropped
         self.brake.start(state.q, state.dq, state.u)
         self.joints.braking(self.brake.fraction)
 
@@ -359,6 +353,7 @@ class ControlLoop:
         """Complete the record (also after a crash, so that its partial log is consistent) and
         take the loop's time: the record's completion is part of its cost."""
         rec = self.recorder
+        self.chain.discard()  # the counters as of the last tick run
         if rec.final_dq is None and state is not None:
             rec.final_dq = state.dq_true
         complete_rows(rec, self.setup, self.setup.n_settle, rec.n, self._motion)
