@@ -40,8 +40,9 @@ from executor.faults import Fault
 from executor.prepare import RunSetup
 from executor.runlog import FINISH, SETTLE, TRACK
 
-#: Ticks of the chain computed at once (a few ms of shaping and QP).
-BATCH_TICKS = 256
+#: Ticks of the chain computed at once (~3 ms of shaping and QP: what a run that stops or ends
+#: early computed and does not use; 32 to 256 measured alike, docs/design.md, "Cost").
+BATCH_TICKS = 64
 #: The counters of the shaper and of the controller snapshot per tick (in a row's order).
 SHAPER_COUNTERS = ("n_limited", "n_junctions", "at_rest")
 CONTROLLER_COUNTERS = ("n_shortcut", "n_steps")
@@ -249,7 +250,7 @@ class BatchedReference(ReferenceChain):
             try:
                 target = target_of(self, i, k, phase)
                 command = command_of(self, k, phase, q_ref, position, target[0][0])
-            except Exception as exc:  # noqa: BLE001 (raised again at its tick)
+            except Exception as exc:  # whatever it is, raised again at its tick
                 error = exc
             append((target, command, self.tick_us, error, shaper.n_limited, shaper.n_junctions,
                     shaper.at_rest, getattr(controller, "n_shortcut", 0), controller.n_steps))

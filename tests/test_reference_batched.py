@@ -20,7 +20,7 @@ from executor.errors import ShapingError
 from executor.faults import Fault
 from executor.plan import Plan, circle_plan
 from executor.prepare import prepare_run
-from executor.reference_batched import BatchedReference, ReferenceChain
+from executor.reference_batched import BATCH_TICKS, BatchedReference, ReferenceChain
 from executor.runlog import FINISH, QP_OK, SETTLE, TRACK
 from executor.shaping import CartesianShaper
 from executor.shaping_batched import BatchedShaper
@@ -248,14 +248,14 @@ def _assert_same_run(batched, plain) -> None:
     ("ideal", 0.0, "circle"), ("panda", 2e-4, "circle"), ("ideal", 0.0, "oriented")])
 def test_runs_are_the_per_tick_loops(monkeypatch, robot, plant, noise, plan):
     """Settle, track and finish on both plants, with encoder noise, with orientations:
-    batches of 256 and of 7 give the per-tick loop's summary, log and counters."""
+    batches of the loop's size and of 7 give the per-tick loop's summary, log and counters."""
     settings = dataclasses.replace(FAST, plant=plant, measurement_noise_std=noise, seed=4)
     loaded = load_plan(CIRCLE) if plan == "circle" else oriented_plan(robot)
     plain = _run(monkeypatch, 0, loaded, settings, robot)
     assert plain[0].status == "ok"
     phases = set(np.unique(plain[0].log["phase"]))
     assert {SETTLE, TRACK, FINISH} <= phases
-    for batch in (256, 7):
+    for batch in (BATCH_TICKS, 7):
         _assert_same_run(_run(monkeypatch, batch, loaded, settings, robot), plain)
 
 
@@ -264,8 +264,9 @@ def test_runs_are_the_per_tick_loops(monkeypatch, robot, plant, noise, plan):
     ("sigint", "interrupted"), ("collision", "collision"), ("short", "ok")])
 def test_runs_that_stop_mid_batch_are_the_per_tick_loops(monkeypatch, robot, case, status):
     """A QP failure, a shaping error, an unreachable tick, SIGINT and a collision inside a
-    batch of 256 (and 7) stop the run at the per-tick loop's tick with its fault; a plan
-    shorter than a batch runs as per tick."""
+    batch of the loop's size (and of 7) stop the run at the per-tick loop's tick with its
+    fault; a plan shorter than a batch (of 256, of 5000: longer than the run) runs as per
+    tick."""
     settings, plan, kwargs = FAST, circle_plan(frequency_hz=1.0, turns=0.5, ease_s=0.2), {}
     if case == "qp":
         kwargs["controller"] = _FailingController
@@ -281,10 +282,11 @@ def test_runs_that_stop_mid_batch_are_the_per_tick_loops(monkeypatch, robot, cas
         plan = circle_plan(frequency_hz=0.5, turns=0.05, ease_s=0.1)  # 201 ticks
     plain = _run(monkeypatch, 0, plan, settings, robot, **kwargs)
     assert plain[0].status == status
+    batches = (256, 5000) if case == "short" else (BATCH_TICKS, 7)
     if case == "short":
         assert prepare_run(plan, settings, robot).reference.n_steps < 256
     else:  # inside a batch, not at its first or last tick
-        assert plain[0].summary["fault"]["tick"] % 256 not in (0, 255)
-    for batch in (256, 7):
+        assert plain[0].summary["fault"]["tick"] % BATCH_TICKS not in (0, BATCH_TICKS - 1)
+    for batch in batches:
         batched = _run(monkeypatch, batch, plan, settings, robot, **kwargs)
         _assert_same_run(batched, plain)
