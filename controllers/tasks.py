@@ -309,27 +309,34 @@ class DampingTask(Task):
         self._diag_of: np.ndarray | None = None
 
     def lambda_at(self, jacobian: np.ndarray) -> float:
-        """Damping ``lambda`` for a Jacobian of shape (m, n), m <= n."""
+        """Damping ``lambda`` for a Jacobian of shape (m, n), m <= n (sets
+        :attr:`manipulability`, leaves :attr:`value`)."""
+        value, lam = self.value, self.update(jacobian)
+        self.value = value
+        return lam
+
+    def update(self, jacobian: np.ndarray) -> float:
+        """Set :attr:`value` (and :attr:`manipulability`) for ``jacobian`` and return it."""
         m = jacobian.shape[0]
         JJt = self._JJt
         if JJt.shape[0] != m:
-            JJt = self._JJt = np.empty((m, m))
-        jacobian.dot(jacobian.T, out=JJt)
+            # Fortran order, written through its C-ordered transpose (J J^T is symmetric:
+            # NumPy's syrk mirrors one triangle), so LAPACK factors it in place, no copy.
+            JJt = self._JJt = np.empty((m, m), order="F")
+            self._JJt_c = JJt.T
+        jacobian.dot(jacobian.T, out=self._JJt_c)
         # det(J J^T) = prod(diag(U))^2 for the Cholesky factor U; a failed factorization
-        # (info > 0) means J J^T is singular to machine precision, i.e. w = 0. (LAPACK's
-        # default arguments: keyword parsing costs f2py more than the 6 x 6 factorization.)
-        U, info = _dpotrf(JJt)
+        # (info > 0) means J J^T is singular to machine precision, i.e. w = 0. (Positional
+        # arguments, lower = 0, clean = 0 (only the diagonal is read), overwrite_a = 1: keyword
+        # parsing costs f2py more than the 6 x 6 factorization.)
+        U, info = _dpotrf(JJt, 0, 0, 1)
         w = math.prod(U.diagonal().tolist()) if info == 0 else 0.0
         self.manipulability = w
         w0 = self.manipulability_threshold
         lam = self.damping
         if w < w0:
             lam += self.singular_damping * (1.0 - w / w0) ** 2
-        return lam
-
-    def update(self, jacobian: np.ndarray) -> float:
-        """Set :attr:`value` (and :attr:`manipulability`) for ``jacobian`` and return it."""
-        self.value = lam = self.lambda_at(jacobian)
+        self.value = lam
         return lam
 
     def contribute(self, kin: Kinematics, H: np.ndarray, c: np.ndarray) -> None:
