@@ -29,7 +29,10 @@ preempting this one do not inflate.
 - the split of our tick, on each plant, from one more run whose plant, controller, shaper and
   joint control are wrapped in timers: plant (step and readout), QP
   (:meth:`~controllers.FusedDiffIKController.command`), ruckig (the shaper's updates, which
-  :class:`~executor.shaping_batched.BatchedShaper` runs a batch of ticks ahead), joint control
+  :class:`~executor.shaping_batched.BatchedShaper` runs a batch of ticks ahead; the chain
+  shaper -> QP itself runs a batch of ticks ahead of the loop,
+  :class:`~executor.reference_batched.BatchedReference`, so both figures are their calls' time
+  where they ran, a run's ticks computed ahead and not used included), joint control
   (the loop's class; of it, the disturbance observer's
   estimate with the mass matrix of its bound, timed on the plain class only: ``null`` for the
   fast path, which runs it inline, see ``--joint-control plain``; and the torque-limit QP of
@@ -44,8 +47,10 @@ Targets: ours >= 1.8 x the pink loop's real-time factor; our tick <= 4.5 x the b
 real-time factor of at least 12 (a quiet-machine number: ``load_average`` is reported); the
 panda plant's tick <= 1.15 x the ideal plant's.
 
-Usage: ``python bench/executor_bench.py [--runs N] [--joint-control plain|fused]``
-(``plain``: every loop of the bench runs the plain joint control, for before/after rounds.)
+Usage: ``python bench/executor_bench.py [--runs N] [--joint-control plain|fused]
+[--reference per-tick|batched]`` (``plain``: every loop of the bench runs the plain joint
+control; ``per-tick``: every loop computes the chain shaper -> QP one tick at a time,
+:class:`~executor.reference_batched.ReferenceChain`; for before/after rounds.)
 """
 
 from __future__ import annotations
@@ -266,14 +271,18 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--runs", type=int, default=3, help="alternating rounds (median)")
     parser.add_argument("--joint-control", choices=("fused", "plain"), default="fused",
                         help="the joint control every loop runs (plain: the reference class)")
+    parser.add_argument("--reference", choices=("batched", "per-tick"), default="batched",
+                        help="the chain shaper -> QP a batch ahead, or one tick at a time")
     args = parser.parse_args(argv)
-    loop_class = loop_module.JointTorqueControl
+    loop_class, batch = loop_module.JointTorqueControl, loop_module.REFERENCE_BATCH_TICKS
     if args.joint_control == "plain":
         loop_module.JointTorqueControl = JointTorqueControl
+    if args.reference == "per-tick":
+        loop_module.REFERENCE_BATCH_TICKS = 0
     try:
         return _main(args)
     finally:
-        loop_module.JointTorqueControl = loop_class
+        loop_module.JointTorqueControl, loop_module.REFERENCE_BATCH_TICKS = loop_class, batch
 
 
 def _main(args: argparse.Namespace) -> dict:
@@ -319,6 +328,8 @@ def _main(args: argparse.Namespace) -> dict:
         "n_ticks": n,
         "runs": args.runs,
         "joint_control": args.joint_control,
+        "reference": args.reference,
+        "reference_batch_ticks": loop_module.REFERENCE_BATCH_TICKS,
         "real_time_factor": round(rtf, 3),
         "real_time_factor_runs": [round(r["real_time_factor"], 3) for r in ours],
         "real_time_factor_cpu": round(float(np.median([r["real_time_factor_cpu"]

@@ -10,7 +10,11 @@
 - the watchdog's forward kinematics: ``forwardKinematics`` and ``updateFramePlacement`` of
   the TCP frame (what :meth:`executor.loop.ControlLoop.faults` called before) against one
   ``framesForwardKinematics`` (all frames, what it calls now), alone and inside the loop
-  (timed as above).
+  (timed as above);
+- the chain shaper -> QP one tick at a time (:class:`executor.reference_batched.ReferenceChain`)
+  against a batch of ticks ahead (:class:`~executor.reference_batched.BatchedReference`, what
+  the loop runs): CPU µs per tick of whole circle runs on the ideal and the panda plant,
+  alternating rounds, their ratio and each against the bare simulator step of the same rounds.
 
 Usage: ``python bench/loop_parts_bench.py [--rounds N]``; prints JSON.
 """
@@ -138,6 +142,38 @@ def _watchdog_fk_in_loop_us(rounds: int, frame: int) -> dict:
                        {"fk_and_frame": fk_and_frame, "frames_fk": pin.framesForwardKinematics})
 
 
+def _reference_chain_tick_us(rounds: int) -> dict:
+    """CPU µs per tick of whole runs with the chain per tick and a batch ahead (medians of
+    alternating rounds), on each plant; the bare step of the same rounds."""
+    from bench.executor_bench import bare_sim_step_us
+
+    robot, plan = PandaModel(), load_plan(PLAN)
+    variants = {"per_tick": 0, "batched": loop_module.REFERENCE_BATCH_TICKS}
+    spent = {(key, plant): [] for key in variants for plant in ("ideal", "panda")}
+    steps = []
+    try:
+        for _ in range(rounds):
+            steps.append(bare_sim_step_us(robot))
+            for key, batch in variants.items():
+                loop_module.REFERENCE_BATCH_TICKS = batch
+                for plant in ("ideal", "panda"):
+                    s = execute(plan, ExecutorSettings(plant=plant, plots=False),
+                                robot=robot).summary
+                    spent[(key, plant)].append(1e6 * s["cpu_time_s"] / s["n_ticks"])
+    finally:
+        loop_module.REFERENCE_BATCH_TICKS = variants["batched"]
+    step = float(np.median(steps))
+    med = {name: float(np.median(t)) for name, t in spent.items()}
+    out: dict = {"batch_ticks": variants["batched"], "bare_sim_step_us": round(step, 2)}
+    for plant in ("ideal", "panda"):
+        per_tick, batched = med[("per_tick", plant)], med[("batched", plant)]
+        out[plant] = {"per_tick_us": round(per_tick, 2), "batched_us": round(batched, 2),
+                      "batched_vs_per_tick_ratio": round(batched / per_tick, 3),
+                      "per_tick_vs_sim_step_ratio": round(per_tick / step, 3),
+                      "batched_vs_sim_step_ratio": round(batched / step, 3)}
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=5, help="alternating rounds (median)")
@@ -164,6 +200,7 @@ def main(argv: list[str] | None = None) -> dict:
            "floats_vs_pin_largest_difference_rad": _largest_difference(),
            "watchdog_fk_alone_us": fk,
            "watchdog_fk_in_loop_us_with_timer": _watchdog_fk_in_loop_us(args.rounds, frame),
+           "reference_chain_tick_cpu_us": _reference_chain_tick_us(args.rounds),
            "load_average": [round(x, 2) for x in (*load_before, *os.getloadavg())]}
     print(json.dumps(out, indent=2))
     return out
