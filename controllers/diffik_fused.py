@@ -181,9 +181,11 @@ class FusedDiffIKController(DiffIKController):
             np.negative(x, out=x)
             dq = x.tolist()
             if _isfinite(sum(dq)):
-                # A loop, not all() over a generator: one frame less per joint (1 kHz).
+                # A loop, not all() over a generator: one frame less per joint (1 kHz). On
+                # finite floats max(p - s, lo) <= x <= min(p + s, hi) is the four comparisons,
+                # without the eight calls of max and min.
                 for xj, p, s, hi, lo in zip(dq, previous, step, v_max, v_min, strict=False):
-                    if not max(p - s, lo) <= xj <= min(p + s, hi):
+                    if not (lo <= xj <= hi and p - s <= xj <= p + s):
                         dq = None
                         break
             else:
