@@ -140,11 +140,30 @@ class Watchdog:
             return ("unreachable", f"tracking error {1e3 * error:.1f} mm exceeds "
                     f"{1e3 * self.max_error:.1f} mm: the target is out of reach",
                     {"tracking_error_m": error})
-        joints = zip(q, dq, self._joints, strict=True)
+        # One loop per case, no index: the 1 kHz loop passes through here without a fault;
+        # the joint that tripped is looked up again only then.
+        if self._widened:
+            mq, mv = self._mq, self._mv
+            for qj, vj, (inv_two_a, lead, lower, upper) in zip(q, dq, self._joints,
+                                                              strict=True):
+                hi, lo = vj + mv, vj - mv
+                if (qj + mq + hi * abs(hi) * inv_two_a + hi * lead > upper
+                        or qj - mq + lo * abs(lo) * inv_two_a + lo * lead < lower):
+                    return self._joint_fault(q, dq)
+        else:
+            for qj, vj, (inv_two_a, lead, lower, upper) in zip(q, dq, self._joints,
+                                                              strict=True):
+                stop = qj + vj * abs(vj) * inv_two_a + vj * lead
+                if stop > upper or stop < lower:
+                    return self._joint_fault(q, dq)
+        return None
+
+    def _joint_fault(self, q: Sequence[float], dq: Sequence[float]) -> tuple[str, str, dict]:
+        """The fault of the first joint that trips :meth:`check` (one does)."""
         mq, mv = self._mq, self._mv
-        widened = self._widened
-        for j, (qj, vj, (inv_two_a, lead, lower, upper)) in enumerate(joints):
-            if widened:
+        for j, (qj, vj, (inv_two_a, lead, lower, upper)) in enumerate(
+                zip(q, dq, self._joints, strict=True)):
+            if self._widened:
                 hi, lo = vj + mv, vj - mv
                 tripped = (qj + mq + hi * abs(hi) * inv_two_a + hi * lead > upper
                            or qj - mq + lo * abs(lo) * inv_two_a + lo * lead < lower)
@@ -157,7 +176,7 @@ class Watchdog:
                         f"could not stop within its limits [{lim.q_min[j]:.4f}, "
                         f"{lim.q_max[j]:.4f}] rad", {"joint": j + 1, "q_rad": qj,
                                                      "dq_rad_s": vj})
-        return None
+        raise AssertionError("no joint trips the check")  # unreachable: check found one
 
 
 class CollisionGuard:

@@ -44,10 +44,12 @@ import numpy as np
 import pinocchio as pin
 
 from executor.joint_control import JointTorqueControl
+from executor.plant_friction import GazFriction
 
 _array = np.array
 _rnea = pin.rnea
 _crba = pin.crba
+_exp = np.exp
 _isfinite = math.isfinite
 
 
@@ -63,6 +65,12 @@ class FusedJointTorqueControl(JointTorqueControl):
         self._lower_flat = rows * n + cols
         self._upper_flat = cols * n + rows
         self._neg_tau_max = [-x for x in self.tau_max]
+        # Gaz et al.'s law per joint (A, phi, -alpha, offset), for the feedforward on floats
+        # around numpy's exp (module docstring); another friction class keeps its own torque.
+        self._gaz = None
+        if type(self.friction) is GazFriction:
+            a, phi, alpha, offset = self.friction.per_joint()
+            self._gaz = tuple(zip(a, phi, [-x for x in alpha], offset, strict=True))
         if self.observer is not None:
             # M(q) z = RNEA(q, 0, z) without gravity (module docstring).
             inertial = self.model.copy()
@@ -75,8 +83,16 @@ class FusedJointTorqueControl(JointTorqueControl):
                 ) -> tuple[list[float], list[float], list[float], bool]:
         """:meth:`executor.joint_control.JointTorqueControl.command`: bit for bit, but where
         the observer's bound binds (module docstring)."""
-        ff = None if self.friction is None else self.friction.torque(dq_next)
-        u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next, ff)
+        ff = ff_arr = None
+        if self._gaz is not None:
+            ff = self._feedforward(dq_next)
+            # Only the tracking reserve (under noise) reads it on every tick, as an array.
+            if self._tracking is not None and self._sent_box is None:
+                ff_arr = _array(ff)
+        elif self.friction is not None:
+            ff_arr = self.friction.torque(dq_next)
+            ff = ff_arr.tolist()
+        u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next, ff_arr)
         q_arr, dq_arr = _array(q), _array(dq)
         observer = self.observer
         M = None  # with an observer, made by the torque QP if it runs (module docstring)
@@ -115,15 +131,19 @@ class FusedJointTorqueControl(JointTorqueControl):
             # u + z on floats (the plain class's sums), one array for RNEA.
             c = [a + b for a, b in zip(u, z, strict=False)]
             tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
-        tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
+        tau_cmd = tau_arr.tolist()
+        if ff is not None:  # tau + ff on floats, the sums numpy's + makes
+            tau_cmd = [a + b for a, b in zip(tau_cmd, ff, strict=False)]
         tau, cut = self._clip_torque(tau_cmd)
         if cut and all(map(_isfinite, tau_cmd)):
             t_lo, t_hi = self._torque_box()
             u = self.u = self._within_torque(q_arr, dq_arr, _array(u), _array(previous),
-                                             0.0 if ff is None else ff, t_lo, t_hi, z, M)
+                                             0.0 if ff is None else _array(ff), t_lo, t_hi,
+                                             z, M)
             c = u if z is None else [a + b for a, b in zip(u, z, strict=False)]
-            tau_arr = _rnea(self.model, self.data, q_arr, dq_arr, _array(c))
-            tau_cmd = (tau_arr if ff is None else tau_arr + ff).tolist()
+            tau_cmd = _rnea(self.model, self.data, q_arr, dq_arr, _array(c)).tolist()
+            if ff is not None:
+                tau_cmd = [a + b for a, b in zip(tau_cmd, ff, strict=False)]
             tau = self._clip_torque(tau_cmd)[0]
             limited = True
             self.n_torque_limited += 1
@@ -136,6 +156,14 @@ class FusedJointTorqueControl(JointTorqueControl):
             self._tau_prev = tau
         self.n_limited += limited
         return u, tau_cmd, tau, limited
+
+    def _feedforward(self, dq_next: Sequence[float]) -> list[float]:
+        """:meth:`executor.plant_friction.GazFriction.torque` at ``dq_next`` (N m), bit for
+        bit: the same operations on floats around numpy's exp of the seven exponents (numpy's
+        exp, not :func:`math.exp`, whose last bit may differ)."""
+        gaz = self._gaz
+        e = _exp(_array([na * (v + p) for v, (_, p, na, _) in zip(dq_next, gaz, strict=False)]))
+        return [a / (1.0 + x) - o for x, (a, _, _, o) in zip(e.tolist(), gaz, strict=False)]
 
     def _inertia(self, q: np.ndarray) -> np.ndarray:
         """``M(q)`` (kg m^2), symmetric: the upper triangle crba fills, mirrored by a flat

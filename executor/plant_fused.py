@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from operator import itemgetter
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +39,7 @@ from executor.sim import PandaSim, SceneBox
 _exp, _isfinite = math.exp, math.isfinite
 _set_motors, _step_simulation = pb.setJointMotorControlArray, pb.stepSimulation
 _joint_states = pb.getJointStates
+_first, _second = itemgetter(0), itemgetter(1)
 _TORQUE_CONTROL = pb.TORQUE_CONTROL
 
 
@@ -58,13 +60,16 @@ class FusedPandaPlant(PandaPlant):
         a, phi, alpha, offset = self.friction.per_joint()
         self._neg_tau_max = [-m for m in self._tau_max_list]
         self._gaz = (a, phi, [-x for x in alpha], offset)
+        # The per-joint constants of the step's loop as one tuple per joint (one zip of four).
+        self._joint_constants = tuple(zip(self._tau_max_list, self._neg_tau_max, a, phi,
+                                          self._gaz[2], offset, strict=True))
 
     def state(self) -> tuple[list[float], list[float]]:
         """As :meth:`executor.plant_panda.PandaPlant.state`: the joint state, the velocity kept
         for the next step's friction; PyBullet called directly."""
         states = _joint_states(self.body, self.joint_indices, physicsClientId=self._cid)
-        dq = self._dq = [s[1] for s in states]
-        return [s[0] for s in states], dq
+        dq = self._dq = list(map(_second, states))
+        return list(map(_first, states)), dq
 
     def step(self, torques: np.ndarray | Sequence[float]) -> list[float]:
         """As :meth:`executor.plant_panda.PandaPlant.step` (bit-identical), in one pass."""
@@ -82,16 +87,17 @@ class FusedPandaPlant(PandaPlant):
         dq = self._dq if self._dq is not None else PandaSim.state(self)[1]
         self._dq = None
         d = self._dtau
-        a_gaz, phi, neg_alpha, offset = self._gaz
         acting, friction, net = [], [], []
+        # Bound methods and one tuple of constants per joint: fewer lookups and a zip of four
+        # rather than nine in the 1 kHz loop (the same operations).
+        act, fric, push = acting.append, friction.append, net.append
         try:
             # Comparisons, not min/max (a NaN fails them and stays NaN), in the plain step's
             # order: rate box, torque limits, then the friction at the true velocity. Not
             # strict: the command's length is checked above, the rest have the joint count by
             # construction (strict=True measured at ~1 us of this ~8 us loop).
-            for x, a, v, hi, lo, amp, p, na, o in zip(target, self._acting, dq, hi_lim, lo_lim,
-                                                      a_gaz, phi, neg_alpha, offset,
-                                                      strict=False):
+            for x, a, v, (hi, lo, amp, p, na, o) in zip(target, self._acting, dq,
+                                                        self._joint_constants, strict=False):
                 top = a + d
                 if x > top:
                     x = top
@@ -104,9 +110,9 @@ class FusedPandaPlant(PandaPlant):
                 elif x > hi:
                     x = hi
                 f = amp / (1.0 + _exp(na * (v + p))) - o
-                acting.append(x)
-                friction.append(f)
-                net.append(x - f)
+                act(x)
+                fric(f)
+                push(x - f)
         except OverflowError as exc:  # exp overflows for a runaway arm, as in the plain step
             # Leave the interface as the plain step does: the new torques acting, no friction.
             self._acting = _limited(target, self._acting, d, lo_lim, hi_lim)
