@@ -375,3 +375,24 @@ def test_the_watchdog_sees_the_tcp_of_the_known_state_every_tick(robot, monkeypa
         pin.forwardKinematics(model, data, np.array(q))
         placement = pin.updateFramePlacement(model, data, robot.tcp_frame_id)
         assert tcp == placement.translation.tolist()
+
+
+@pytest.mark.parametrize("std_q, std_v", [(0.0, 0.0), (1e-3, 1e-2)])
+def test_the_watchdog_names_the_first_joint_that_cannot_stop(robot, std_q, std_v):
+    """Of several joints that could not stop within their limits the fault names the first,
+    with its state (each joint alone tested as the closed-form tests above do)."""
+    lim = robot.limits
+    dog = Watchdog(lim, 0.02, 1e-3, BRAKE_FRACTION, std_q, std_v)
+    rng = np.random.default_rng(4)
+    p = [0.0, 0.0, 0.0]
+    for _ in range(300):
+        q = rng.uniform(lim.q_min, lim.q_max).tolist()
+        dq = (rng.uniform(-1.0, 1.0, 7) * lim.v_max).tolist()
+        beyond = [j for j in range(7) if _tripped(dog, lim, j, q[j], dq[j])]
+        fault = dog.check(p, p, q, dq)
+        if not beyond:
+            assert fault is None
+            continue
+        j = beyond[0]
+        assert fault[0] == "joint_limit" and fault[2] == {"joint": j + 1, "q_rad": q[j],
+                                                          "dq_rad_s": dq[j]}

@@ -235,3 +235,25 @@ def test_panda_runs_are_equal_with_the_plain_control(robot, monkeypatch, plan_pa
     for name, array in fast.log.arrays.items():
         if name not in timings:
             assert _bits(array) == _bits(plain.log.arrays[name]), name
+
+
+def test_the_feedforward_is_the_friction_law_bit_for_bit(robot):
+    """The fused feedforward (floats around numpy's exp) is GazFriction.torque to the bit, at
+    rest, at random and at large velocities, with a scaled law too; another friction class
+    keeps its own torque."""
+    rng = np.random.default_rng(11)
+    for scale in (None, rng.uniform(0.8, 1.2, 7)):
+        law = GazFriction(scale)
+        fused = FusedJointTorqueControl(robot, 2500.0, 100.0, DT, law, 1000.0)
+        velocities = [np.zeros(7), *rng.uniform(-2.6, 2.6, (500, 7)),
+                      *rng.uniform(-50.0, 50.0, (50, 7))]
+        for dq in velocities:
+            got = np.array(fused._feedforward(dq.tolist()))
+            want = law.torque(dq)
+            assert np.array_equal(got, want), (dq, got - want)
+
+    class Doubled(GazFriction):
+        def torque(self, dq):
+            return 2.0 * super().torque(dq)
+
+    assert FusedJointTorqueControl(robot, 2500.0, 100.0, DT, Doubled(), 1000.0)._gaz is None
