@@ -66,7 +66,7 @@ from executor.runlog import (
     LogParts,
     RunRecorder,
 )
-from executor.sensing import DeficitKalmanFilter, StateEstimator
+from executor.sensing import DeficitKalmanFilter, IdealSensing, StateEstimator
 from executor.settings import ExecutorSettings
 from executor.shaping import CartesianShaper
 from executor.tcp_motion import tcp_motion
@@ -173,6 +173,7 @@ class ControlLoop:
         # Under noise on the realistic plant the filter has the deficit and the friction law
         # in its model (docs/design.md, "Executor: brake").
         self._deficit, self._applied = None, None
+        self._ideal = type(estimator) is IdealSensing
         if observer is not None and isinstance(estimator, DeficitKalmanFilter):
             self._deficit = DeficitSensing(estimator, observer, robot.model, robot.data)
         # With an observer the braking box narrows by its compensation, down to BRAKE_FLOOR:
@@ -283,10 +284,10 @@ class ControlLoop:
         """One row: the tick's state, reference and commands (derived fields come later)."""
         rec, i = self.recorder, state.i
         pos, vel, acc = state.shaped
-        rec.write_tick(i, [*pos, *vel, *acc, *state.q_true, *state.dq_true, *state.q,
-                           *state.dq, *state.q_ref, *command[1], *state.u, *state.tau_cmd,
-                           *applied, state.qp_us, state.tick_us, state.phase, state.qp_status,
-                           state.shaping_limited, state.command_limited])
+        rec.write_row(i, *pos, *vel, *acc, *state.q_true, *state.dq_true, *state.q,
+                      *state.dq, *state.q_ref, *command[1], *state.u, *state.tau_cmd,
+                      *applied, state.qp_us, state.tick_us, state.phase, state.qp_status,
+                      state.shaping_limited, state.command_limited)
         rec.n = i + 1
         if self.parts is not None and rec.n - rec.n_completed > CHUNK_TICKS:
             start = rec.n_completed
@@ -302,7 +303,9 @@ class ControlLoop:
             self.recorder.n, self.recorder.final_dq = state.i, state.dq_true
             raise LoopEnded
         state.q_true, state.dq_true = q_true, dq_true
-        if self._deficit is None:
+        if self._ideal:  # what IdealSensing.observe returns, without the call
+            state.q, state.dq = q_true, dq_true
+        elif self._deficit is None:
             state.q, state.dq = self.estimator.observe(q_true, dq_true, self.joints.sent)
         else:
             state.q, state.dq = self._deficit.observe(q_true, dq_true, self._applied,

@@ -183,6 +183,11 @@ class RunRecorder:
         ValueError
             If ``i`` is out of range or ``values`` has the wrong length.
         """
+        self.write_row(i, *values)
+
+    def write_row(self, i: int, *values: float) -> None:
+        """:meth:`write_tick` with the values as arguments (the loop's call: no list made to be
+        unpacked again); the same checks and errors."""
         if not 0 <= i < self.capacity:
             raise ValueError(f"tick {i} outside the recorder's capacity {self.capacity}")
         try:

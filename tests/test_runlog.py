@@ -59,6 +59,12 @@ def test_recorder_rows_fill_the_per_field_arrays(tmp_path):
     assert rec.shaping_limited[2] and not rec.command_limited[2]
     with pytest.raises(ValueError, match="values"):
         rec.write_tick(3, [0.0] * (rec.tick_width - 1))
+    with pytest.raises(ValueError, match="values"):
+        rec.write_row(3, *[0.0] * (rec.tick_width + 1))
+    with pytest.raises(ValueError, match="capacity"):
+        rec.write_row(-1, *rows[0].tolist())
+    rec.write_row(3, *rows[1].tolist())  # the loop's call: the row write_tick writes
+    np.testing.assert_array_equal(rec._ticks[3], rows[1])
     with pytest.raises(ValueError, match="capacity"):
         rec.write_tick(4, rows[0].tolist())
     # The memory a tick takes is what the arrays take.
