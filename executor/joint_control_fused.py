@@ -134,25 +134,7 @@ class FusedJointTorqueControl(JointTorqueControl):
         tau_cmd = tau_arr.tolist()
         if ff is not None:  # tau + ff on floats, the sums numpy's + makes
             tau_cmd = [a + b for a, b in zip(tau_cmd, ff, strict=False)]
-        prev = self._tau_prev
-        if self._dtau is not None and prev is not None:
-            # The rate box and the clip of _clip_torque, inline (every tick on the Panda preset).
-            d, cut, tau = self._dtau, False, []
-            append = tau.append
-            for x, nm, m, p in zip(tau_cmd, self._neg_tau_max, self.tau_max, prev,
-                                     strict=False):
-                lo, hi = p - d, p + d
-                if not lo > nm:
-                    lo = nm
-                if not hi < m:
-                    hi = m
-                if x < lo:
-                    x, cut = lo, True
-                elif x > hi:
-                    x, cut = hi, True
-                append(x)
-        else:
-            tau, cut = self._clip_torque(tau_cmd)
+        tau, cut = self._clip_torque(tau_cmd)
         if cut and all(map(_isfinite, tau_cmd)):
             t_lo, t_hi = self._torque_box()
             u = self.u = self._within_torque(q_arr, dq_arr, _array(u), _array(previous),
