@@ -40,6 +40,24 @@ def _inverse_inertia(robot, q):
     return np.triu(m) + np.triu(m, 1).T
 
 
+def _friction_changes(robot, law, rng, a_box, band, margin, n_states=60, n_samples=400):
+    """Random states ``(M^-1, v_hat, u, change)``: a configuration within the limits, an
+    estimate near rest, a previous command within ``a_box``, and the friction's change between
+    two steps with the law itself, ``(tau_f(v + a dt) - tau_f(v)) M^-T`` (rows: samples), for
+    accelerations within ``margin`` of ``u`` and both velocities within ``band`` (plus the
+    predicted steps' reach) of the estimate: the brute force the reserves' bounds must hold."""
+    lim = robot.limits
+    reach = PREDICT_STEPS * DT * a_box
+    for _ in range(n_states):
+        q = lim.q_min + rng.random(7) * (lim.q_max - lim.q_min)
+        minv = _inverse_inertia(robot, q)
+        v_hat = rng.uniform(-0.15, 0.15, 7)
+        u = rng.uniform(-1.0, 1.0, 7) * a_box
+        a = u + rng.uniform(-margin, margin, (n_samples, 7))
+        v = v_hat + rng.uniform(-1.0, 1.0, (n_samples, 7)) * (band + reach - np.abs(a) * DT)
+        yield minv, v_hat, u, (law.torque(v + a * DT) - law.torque(v)) @ minv.T
+
+
 def test_the_slope_bound_is_the_largest_finite_difference_slope():
     """Over random velocity intervals (some across ``-phi``, some at speed) the bound equals
     the largest central-difference slope of the law on a fine grid of the interval."""
@@ -68,18 +86,9 @@ def test_the_reserve_bounds_the_friction_change_by_brute_force(robot):
     std, margin = 0.0157, 0.4
     reserve = FrictionReserve(law, std, MARGIN_SIGMAS, DT)
     a_box = (BRAKE_FRACTION + BRAKE_HEADROOM) * lim.a_max
-    reach = PREDICT_STEPS * DT * a_box
-    for _ in range(60):
-        q = lim.q_min + rng.random(7) * (lim.q_max - lim.q_min)
-        minv = _inverse_inertia(robot, q)
-        v_hat = rng.uniform(-0.15, 0.15, 7)
-        u = rng.uniform(-1.0, 1.0, 7) * a_box
+    for minv, v_hat, u, change in _friction_changes(robot, law, rng, a_box,
+                                                    MARGIN_SIGMAS * std, margin):
         r_minus, r_plus = (np.array(r) for r in reserve.bounds(minv, v_hat, u, margin, a_box))
-        band = MARGIN_SIGMAS * std
-        a = u + rng.uniform(-margin, margin, (400, 7))       # rows: samples
-        # The two velocities the change is taken between, both within the band.
-        v = v_hat + rng.uniform(-1.0, 1.0, (400, 7)) * (band + reach - np.abs(a) * DT)
-        change = (law.torque(v + a * DT) - law.torque(v)) @ minv.T
         assert np.all(change <= r_minus + 1e-12) and np.all(change >= -r_plus - 1e-12)
     q = 0.5 * (lim.q_min + lim.q_max)
     minv = _inverse_inertia(robot, q)
@@ -331,18 +340,10 @@ def test_the_tracking_bounds_hold_the_friction_change_by_brute_force(robot):
     its own bound."""
     tracking, reserve, a_box = _tracking(robot, margin=0.4)
     lim, law, rng = robot.limits, GazFriction(), np.random.default_rng(14)
-    reach = PREDICT_STEPS * DT * a_box
-    for _ in range(60):
-        q = lim.q_min + rng.random(7) * (lim.q_max - lim.q_min)
-        minv = _inverse_inertia(robot, q)
-        v_hat = rng.uniform(-0.15, 0.15, 7)
-        u = rng.uniform(-1.0, 1.0, 7) * a_box
+    for minv, v_hat, u, change in _friction_changes(robot, law, rng, a_box, reserve.band, 0.4):
         slopes, _ = tracking.slopes(v_hat.tolist(), u.tolist())
         r_minus, r_plus, _ = (np.array(r) for r in tracking.bounds(_upper(minv), slopes,
                                                                    u.tolist(), None))
-        a = u + rng.uniform(-0.4, 0.4, (400, 7))
-        v = v_hat + rng.uniform(-1.0, 1.0, (400, 7)) * (reserve.band + reach - np.abs(a) * DT)
-        change = (law.torque(v + a * DT) - law.torque(v)) @ minv.T
         assert np.all(change <= r_minus + 1e-12) and np.all(change >= -r_plus - 1e-12)
     minv = _inverse_inertia(robot, 0.5 * (lim.q_min + lim.q_max))
     for j in range(7):
