@@ -22,7 +22,10 @@ torque limits alone); the torque is clipped to ``tau_max`` all the same before i
 With a ``friction`` model (the realistic plant, docs/design.md, "Executor: gains for the
 realistic plant") its torque at the reference velocity a period ahead, ``tau_f(dq_next)``, is
 added as feedforward: the torque acts one period after it is computed, when the reference
-velocity is ``dq_next``.
+velocity is ``dq_next``. While braking it is held at its last value: following the brake's
+falling velocity, its change (``M^-1 (tau_ff,k - tau_ff,k-1)`` in the arm's acceleration) would
+come on top of the jerk box the braking cuts keep (docs/design.md, "Friction feedforward while
+braking").
 
 With an ``observer`` (:class:`executor.disturbance.AccelerationObserver`, the realistic plant)
 the torque is ``tau = RNEA(q, dq, u + z)``: ``z`` (rad/s^2) is the estimate of the acceleration
@@ -193,7 +196,8 @@ class JointTorqueControl(BrakingBoxes):
         (:meth:`_within_predicted_box`), at any ``fraction`` (docs/design.md, "Executor:
         brake"). With an observer under noise (it reads the deficit filter), the change of the
         sent acceleration is kept within the jerk box less the friction's possible change
-        (:meth:`_within_friction_reserve`), at any ``fraction``. Undone by :meth:`reset`.
+        (:meth:`_within_friction_reserve`), at any ``fraction``. The friction feedforward is
+        held at the last one sent. Undone by :meth:`reset`.
         """
         # Until a braking box sets them (not the tracking reserve's).
         self._brake_bounds = self._tracking_box = None
@@ -209,6 +213,10 @@ class JointTorqueControl(BrakingBoxes):
             self._sent_box = self.a_max
             self._floor = np.minimum(a_box, BRAKE_FLOOR * self._limits_a).tolist()
             self._narrowing, self._deficit = fraction < 1.0, None
+        # The friction feedforward is held at its last value while braking: its change, known
+        # before it is sent, would add M^-1 (tau_ff,k - tau_ff,k-1) to the arm's jerk, which
+        # none of the boxes above count (docs/design.md, "Friction feedforward while braking").
+        self._ff_held = None if self._ff_last is None else np.array(self._ff_last, dtype=float)
 
     def reset(self, u: Sequence[float] | None = None) -> None:
         """Set the previous command (rad/s^2; default 0), zero :attr:`n_limited` and restore
@@ -222,6 +230,8 @@ class JointTorqueControl(BrakingBoxes):
         self.n_limited = self.n_torque_limited = 0
         self._tau_prev: list[float] | None = None
         self._ff_prev: list[float] | None = None
+        #: The friction feedforward of the last command (N m) and, while braking, the one held.
+        self._ff_last = self._ff_held = None
         if self.observer is not None:
             self.observer.reset()
             if not self._predicting and self._tracking is None:
@@ -295,7 +305,10 @@ class JointTorqueControl(BrakingBoxes):
         dq_next : sequence of float, shape (7,)
             Reference velocity a period later (rad/s).
         """
-        ff = None if self.friction is None else self.friction.torque(dq_next)
+        ff = self._ff_held
+        if ff is None and self.friction is not None:
+            ff = self.friction.torque(dq_next)
+        self._ff_last = ff
         u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next, ff)
         q_arr, dq_arr = _array(q), _array(dq)
         M = None if self.observer is None else self._inertia(q_arr)

@@ -84,7 +84,10 @@ class FusedJointTorqueControl(JointTorqueControl):
         """:meth:`executor.joint_control.JointTorqueControl.command`: bit for bit, but where
         the observer's bound binds (module docstring)."""
         ff = ff_arr = None
-        if self._gaz is not None:
+        if self._ff_held is not None:  # braking: held (JointTorqueControl.braking)
+            ff_arr = self._ff_held
+            ff = ff_arr.tolist()
+        elif self._gaz is not None:
             ff = self._feedforward(dq_next)
             # Only the tracking reserve (under noise) reads it on every tick, as an array.
             if self._tracking is not None and self._sent_box is None:
@@ -92,6 +95,7 @@ class FusedJointTorqueControl(JointTorqueControl):
         elif self.friction is not None:
             ff_arr = self.friction.torque(dq_next)
             ff = ff_arr.tolist()
+        self._ff_last = ff
         u, previous, limited = self._limited_acceleration(q, dq, q_ref, dq_ref, dq_next, ff_arr)
         q_arr, dq_arr = _array(q), _array(dq)
         observer = self.observer
