@@ -5,6 +5,9 @@ Every case is drawn from one seed (``--seed``) and executed into a fresh run fol
 - ``random``: random plans (circles, lines, figure eights, splines through random points,
   table-touch strokes) at speeds from slow to several times past the limits, encoder noise
   from 0 to 3e-3 rad, time scaling on or off;
+- on the panda plant, a quarter of every kind's cases with the friction feedforward on
+  (``friction_feedforward``, drawn from the case's seed on a stream of its own, so the other
+  draws are those without it);
 - ``nan_state``: the simulator's joint state turns NaN at a random tick;
 - ``nan_plan``: a plan file with a NaN row (refused as bad input before anything runs);
 - ``unreachable``: a plan that leaves the workspace;
@@ -70,6 +73,8 @@ NOISE = (0.0, 0.0, 1e-4, 5e-4, 1e-3, 3e-3)
 SHARES = {"nan_state": 0.06, "nan_plan": 0.03, "unreachable": 0.06, "qp_failure": 0.08,
           "collision": 0.08, "sigint": 0.06}
 WORKSPACE = (np.array([0.35, -0.25, 0.25]), np.array([0.6, 0.25, 0.6]))
+#: Share of the panda plant's cases run with the friction feedforward.
+FEEDFORWARD_SHARE = 0.25
 
 
 @functools.cache
@@ -215,13 +220,15 @@ def run_case(case: dict, root: str) -> dict:
                                                      [1.5, 0.0, 0.0]), source="unreachable")
     else:
         plan, _ = random_plan(rng)
-    settings = ExecutorSettings(settle_s=0.1, plots=False, seed=case["seed"],
-                                plant=case.get("plant", "panda"),
+    plant = case.get("plant", "panda")
+    feedforward = plant == "panda" and bool(
+        np.random.default_rng([case["seed"], 1]).random() < FEEDFORWARD_SHARE)
+    settings = ExecutorSettings(settle_s=0.1, plots=False, seed=case["seed"], plant=plant,
                                 measurement_noise_std=case["noise"],
                                 time_scaling=case["time_scaling"] or kind == "collision",
-                                scene=scene)
+                                friction_feedforward=feedforward, scene=scene)
     record = {"kind": kind, "index": case["index"], "seed": case["seed"], "noise": case["noise"],
-              "time_scaling": settings.time_scaling}
+              "time_scaling": settings.time_scaling, "friction_feedforward": feedforward}
     if kind == "nan_plan":
         path = Path(root) / f"nan{case['index']:04d}.csv"
         plan.to_csv(path)
@@ -381,6 +388,7 @@ def main(argv: list[str] | None = None) -> dict:
                            "tracebacks": sum(r.get("traceback", False) for r in records)},
         "noise_levels_rad": sorted({r["noise"] for r in records if "noise" in r}),
         "time_scaling_off_runs": sum(not r.get("time_scaling", True) for r in records),
+        "friction_feedforward_runs": sum(bool(r.get("friction_feedforward")) for r in records),
         "wall_s": round(elapsed, 1),
         "jobs": args.jobs,
         "targets_met": {
@@ -394,7 +402,7 @@ def main(argv: list[str] | None = None) -> dict:
     if args.list_violations:
         report["stop_violations"] = [
             {key: r.get(key) for key in ("index", "kind", "seed", "noise", "time_scaling",
-                                         "status", "stop_worst")}
+                                         "friction_feedforward", "status", "stop_worst")}
             for r in records if r.get("stop_violations")]
     print(json.dumps(report))
     return report
