@@ -86,12 +86,17 @@ class BrakingBoxes:
         beta = obs.smoothing
         r_minus, r_plus = self.friction_reserve.bounds(
             self._inverse_inertia(q), dq, self.u, self.acceleration_margin, self._sent_box)
+        # Below the full limits the box is narrowed (the stop's fraction, |z|): where it and
+        # the jerk interval do not meet, the jerk limit is kept within the kept acceleration
+        # limits, and the command approaches the narrowed box at the jerk limit.
+        narrowed = self._narrowing
         cut = False
-        for j, (x, a, (_, jdt, _, _), zj, wj, cj, rm, rp) in enumerate(zip(
+        for j, (x, a, (a_kept, jdt, _, _), zj, wj, cj, rm, rp) in enumerate(zip(
                 u, self._sent_box, self._track[2], obs.z, obs.source.deficit, self.sent,
                 r_minus, r_plus, strict=True)):
             d = zj + beta * (wj - zj) - cj           # c_k - c_{k-1} = u_k + d
-            cut = _cut_to_change(u, lo, hi, j, x, a, jdt, rm, rp, d) or cut
+            cut = _cut_to_change(u, lo, hi, j, x, a, jdt, rm, rp, d,
+                                 a_kept if narrowed else None) or cut
         return cut
 
     def _within_tracking_reserve(self, u: list[float], q: Sequence[float],
@@ -292,19 +297,24 @@ __all__ = ["PREDICT_STEPS", "BrakingBoxes"]
 
 
 def _cut_to_change(u: list[float], lo: list[float], hi: list[float], j: int, x: float,
-                   a: float, jdt: float, rm: float, rp: float, d: float) -> bool:
+                   a: float, jdt: float, rm: float, rp: float, d: float,
+                   a_kept: float | None = None) -> bool:
     """Clip joint ``j``'s command ``x`` (= ``u[j]``, rad/s^2) so that the sent change ``x + d``
-    lies within ``[-jdt + rm, jdt - rp]`` and ``x`` within ``[-a, a]`` and ``lo[j]``, ``hi[j]``
-    (where the two do not meet, the acceleration bound nearer); ``lo[j]``, ``hi[j]`` narrowed to
-    the interval kept. Whether the command was cut."""
+    lies within ``[-jdt + rm, jdt - rp]`` and ``x`` within ``[-a, a]`` and ``lo[j]``, ``hi[j]``;
+    ``lo[j]``, ``hi[j]`` narrowed to the interval kept. Whether the command was cut.
+
+    Where the two do not meet: the acceleration bound nearer, or, given the kept acceleration
+    limit ``a_kept`` (the bounds being a narrower box), the end of the jerk interval nearer the
+    bounds, within ``[-a_kept, a_kept]``: the command then moves toward the narrower box as
+    fast as the jerk limit allows instead of jumping into it."""
     bottom, top = -jdt + rm - d, jdt - rp - d
     if bottom > top:  # the reserve never closes the box (tested); kept safe anyway
         bottom = top = 0.5 * (bottom + top)
     a_lo, a_hi = max(lo[j], -a), min(hi[j], a)
     if top < a_lo:
-        bottom = top = a_lo
+        bottom = top = a_lo if a_kept is None else max(top, -a_kept)
     elif bottom > a_hi:
-        bottom = top = a_hi
+        bottom = top = a_hi if a_kept is None else min(bottom, a_kept)
     else:
         bottom, top = max(bottom, a_lo), min(top, a_hi)
     return _cut_into(u, lo, hi, j, x, bottom, top)

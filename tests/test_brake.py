@@ -487,3 +487,61 @@ def test_the_noise_free_stop_never_reaches_the_reserve(robot, monkeypatch):
                                  rest)
     assert out is not None
     _assert_panda_stop_within_limits(robot, out)
+
+
+def test_a_narrowed_box_beyond_the_jerk_interval_is_approached_at_the_jerk_limit():
+    """:func:`executor.braking_box._cut_to_change` with the kept limit: where the jerk
+    interval and a narrower box do not meet, the command is the point of the jerk interval
+    within the kept limits nearest the box (a brute force over a grid of that interval), so the
+    sent change keeps the jerk limit whenever the kept limits allow it; without the kept limit,
+    the box's bound nearer, as before."""
+    from executor.braking_box import _cut_to_change
+    rng = np.random.default_rng(11)
+    met = 0
+    for _ in range(2000):
+        a_kept = float(rng.uniform(5.0, 20.0))
+        a = float(rng.uniform(0.2, 1.0)) * a_kept            # the narrowed box
+        jdt = float(rng.uniform(1.0, 10.0))
+        rm, rp = (float(x) for x in rng.uniform(0.0, 0.3 * jdt, 2))
+        d = float(rng.uniform(-3.0, 3.0)) * a_kept            # the observer's part of the change
+        x = float(rng.uniform(-a_kept, a_kept))
+        u, lo, hi = [x], [-np.inf], [np.inf]
+        _cut_to_change(u, lo, hi, 0, x, a, jdt, rm, rp, d, a_kept)
+        bottom, top = -jdt + rm - d, jdt - rp - d             # the jerk interval of u
+        assert -a_kept <= u[0] <= a_kept and lo[0] <= u[0] <= hi[0]
+        if top >= -a and bottom <= a:
+            assert max(bottom, -a) - 1e-12 <= u[0] <= min(top, a) + 1e-12
+            continue
+        grid = np.linspace(max(bottom, -a_kept), min(top, a_kept), 2001)
+        if grid[0] > grid[-1]:  # the jerk interval beyond the kept limits: the limit nearer
+            assert u[0] == (-a_kept if top < -a_kept else a_kept)
+            continue
+        met += 1
+        distance = np.maximum(0.0, np.maximum(-a - grid, grid - a))
+        assert abs(np.interp(u[0], grid, distance) - distance.min()) <= 1e-9
+        assert bottom - 1e-12 <= u[0] <= top + 1e-12           # the jerk limit kept
+        u2 = [x]
+        _cut_to_change(u2, [-np.inf], [np.inf], 0, x, a, jdt, rm, rp, d)
+        assert u2[0] == (-a if top < -a else a)
+    assert met > 200
+
+
+def test_a_noisy_stop_from_the_full_box_keeps_the_jerk_limit(robot):
+    """A case of the reliability suite (seed 7, case 119: a random plan at 0.5 mrad, time
+    scaling off, stopped on ``unreachable``): its stop at half the limits started from a
+    command at the full box, and the jump into the narrowed box crossed joint 7's jerk limit
+    (1.009x). Approached at the jerk limit, every stop ratio is within its limit."""
+    from bench.reliability_bench import draw_cases, random_plan
+    from executor.execution import execute
+    case = draw_cases(160, 7)[119]
+    plan, _ = random_plan(np.random.default_rng(case["seed"]))
+    settings = ExecutorSettings(settle_s=0.1, plots=False, seed=case["seed"], plant="panda",
+                                measurement_noise_std=case["noise"],
+                                time_scaling=case["time_scaling"])
+    result = execute(plan, settings, robot=robot)
+    s = result.summary
+    assert s["status"] == "unreachable" and s["stop_s"] > 0
+    for key in ("stop_joint_pos_peak_ratio", "stop_joint_vel_peak_ratio",
+                "stop_joint_acc_peak_ratio", "stop_joint_jerk_peak_ratio",
+                "stop_torque_peak_ratio"):
+        assert s[key] <= 1.0, (key, s[key])
