@@ -62,14 +62,20 @@ class BrakingBoxes:
         if not self._narrowing and not self._predicting and self.friction_reserve is not None:
             cut = self._within_deficit_reserve(u, q, dq, lo, hi) or cut
         if self._predicting:
+            w_now = self.observer.measured_deficit(dq)
             cut = self._within_predicted_box(u, dq, lo, hi) or cut
+            if w_now is not None and self._exact_reserve is not None:
+                cut = self._within_friction_reserve(u, q, dq, lo, hi, w_now,
+                                                    self._exact_reserve) or cut
         elif self.friction_reserve is not None:
             cut = self._within_friction_reserve(u, q, dq, lo, hi) or cut
         self._brake_bounds = (lo, hi)
         return cut
 
     def _within_friction_reserve(self, u: list[float], q: Sequence[float],
-                                 dq: Sequence[float], lo: list[float], hi: list[float]) -> bool:
+                                 dq: Sequence[float], lo: list[float], hi: list[float],
+                                 deficit: Sequence[float] | None = None,
+                                 reserve=None) -> bool:
         """While braking under noise: cut ``u`` (in place) so that the sent acceleration's
         change, ``u + z_next - c_prev``, stays within ``[-j dt + R-, j dt - R+]``, the kept
         jerk box less the friction's possible change between the step ``c_prev`` acts in and
@@ -84,7 +90,9 @@ class BrakingBoxes:
         intersected into ``lo``, ``hi`` (rad/s^2)."""
         obs = self.observer
         beta = obs.smoothing
-        r_minus, r_plus = self.friction_reserve.bounds(
+        reserve = self.friction_reserve if reserve is None else reserve
+        deficit = obs.source.deficit if deficit is None else deficit
+        r_minus, r_plus = reserve.bounds(
             self._inverse_inertia(q), dq, self.u, self.acceleration_margin, self._sent_box)
         # Below the full limits the box is narrowed (the stop's fraction, |z|): where it and
         # the jerk interval do not meet, the jerk limit is kept within the kept acceleration
@@ -92,7 +100,7 @@ class BrakingBoxes:
         narrowed = self._narrowing
         cut = False
         for j, (x, a, (a_kept, jdt, _, _), zj, wj, cj, rm, rp) in enumerate(zip(
-                u, self._sent_box, self._track[2], obs.z, obs.source.deficit, self.sent,
+                u, self._sent_box, self._track[2], obs.z, deficit, self.sent,
                 r_minus, r_plus, strict=True)):
             d = zj + beta * (wj - zj) - cj           # c_k - c_{k-1} = u_k + d
             cut = _cut_to_change(u, lo, hi, j, x, a, jdt, rm, rp, d,

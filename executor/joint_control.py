@@ -73,6 +73,7 @@ from executor.friction_reserve import (
     friction_reserve_for,
     inverse_inertia_bound,
 )
+from executor.plant_friction import GazFriction
 
 _array = np.array
 _rnea = pin.rnea
@@ -176,6 +177,7 @@ class JointTorqueControl(BrakingBoxes):
         #: Under noise, the same reserve on the tracking ticks (:meth:`_within_tracking_reserve`);
         #: made by :meth:`reset` once the observer reads the deficit filter, else None.
         self._tracking: TrackingReserve | None = None
+        self._exact_reserve: FrictionReserve | None = None
         self.reset()
 
     def braking(self, fraction: float) -> None:
@@ -217,6 +219,8 @@ class JointTorqueControl(BrakingBoxes):
         # before it is sent, would add M^-1 (tau_ff,k - tau_ff,k-1) to the arm's jerk, which
         # none of the boxes above count (docs/design.md, "Friction feedforward while braking").
         self._ff_held = None if self._ff_last is None else np.array(self._ff_last, dtype=float)
+        if self._predicting and self._exact_reserve is None:
+            self._exact_reserve = FrictionReserve(GazFriction(), 0.0, 0.0, self.dt)
 
     def reset(self, u: Sequence[float] | None = None) -> None:
         """Set the previous command (rad/s^2; default 0), zero :attr:`n_limited` and restore

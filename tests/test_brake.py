@@ -476,17 +476,23 @@ def test_noise_free_brake_bounds_the_acceleration_it_predicts(robot):
     assert np.any(np.abs(acc_plain[1:]) > lim.a_max)
 
 
-def test_the_noise_free_stop_never_reaches_the_reserve(robot, monkeypatch):
-    """A noise-free panda-plant stop runs without ever calling the reserve's cut (replaced
-    here by one that fails), so noise-free runs are unchanged."""
-    def fail(*_args, **_kwargs):
-        raise AssertionError("the reserve was reached without noise")
-    monkeypatch.setattr(BrakingBoxes, "_within_friction_reserve", fail)
+def test_the_noise_free_stop_reserves_the_friction_at_the_known_velocity(robot, monkeypatch):
+    """A noise-free panda-plant stop reserves the friction's change in its jerk box with the
+    exact reserve (no velocity band: the velocity is known), on every braking tick the observer
+    has a deficit for, and stays within every limit."""
+    bands = []
+    cut = BrakingBoxes._within_friction_reserve
+
+    def recording(self, u, q, dq, lo, hi, deficit=None, reserve=None):
+        bands.append(None if reserve is None else reserve.band)
+        return cut(self, u, q, dq, lo, hi, deficit, reserve)
+    monkeypatch.setattr(BrakingBoxes, "_within_friction_reserve", recording)
     rest = np.array([0.385, 0.437, 0.765, 0.321, 0.793, 0.655, 0.416])
     out = _panda_stop(robot, 6, False, 0.3 * robot.limits.v_max[6], 0.1, 0.0, 3,
                                  rest)
     assert out is not None
     _assert_panda_stop_within_limits(robot, out)
+    assert len(bands) > 10 and set(bands) == {0.0}
 
 
 def test_a_narrowed_box_beyond_the_jerk_interval_is_approached_at_the_jerk_limit():
