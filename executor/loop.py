@@ -284,10 +284,11 @@ class ControlLoop:
         """One row: the tick's state, reference and commands (derived fields come later)."""
         rec, i = self.recorder, state.i
         pos, vel, acc = state.shaped
-        rec.write_row(i, *pos, *vel, *acc, *state.q_true, *state.dq_true, *state.q,
-                      *state.dq, *state.q_ref, *command[1], *state.u, *state.tau_cmd,
-                      *applied, state.qp_us, state.tick_us, state.phase, state.qp_status,
-                      state.shaping_limited, state.command_limited)
+        # RunRecorder.write_row's packing, without its frame (i < capacity: the loop's range).
+        rec.pack_row(rec.row_block, i * rec.row_size, *pos, *vel, *acc, *state.q_true,
+                     *state.dq_true, *state.q, *state.dq, *state.q_ref, *command[1], *state.u,
+                     *state.tau_cmd, *applied, state.qp_us, state.tick_us, state.phase,
+                     state.qp_status, state.shaping_limited, state.command_limited)
         rec.n = i + 1
         if self.parts is not None and rec.n - rec.n_completed > CHUNK_TICKS:
             start = rec.n_completed

@@ -143,8 +143,13 @@ class RunRecorder:
         # One C call writes a whole row from Python floats: ~2 µs for the ~80 values of a tick,
         # against ~1 µs per field for numpy row assignments.
         self._row = struct.Struct(f"{self.tick_width}d")
-        # The row's packer and size, looked up once (the 1 kHz loop writes a row per tick).
-        self._pack, self._row_size = self._row.pack_into, self._row.size
+        #: The row's packer, the block it writes and a row's size in bytes: the 1 kHz loop
+        #: writes row ``i`` as ``pack_row(row_block, i * row_size, *values)``, without the
+        #: frame and the second unpacking of :meth:`write_row` (2-3.5 µs of its tick,
+        #: measured; the loop's ``i`` is within the capacity by construction).
+        #: :meth:`write_row` is the checked call.
+        self.pack_row, self.row_block, self.row_size = (self._row.pack_into, self._ticks,
+                                                        self._row.size)
         self.arrays = {}
         column = 0
         for f in FIELDS:
@@ -191,7 +196,7 @@ class RunRecorder:
         if not 0 <= i < self.capacity:
             raise ValueError(f"tick {i} outside the recorder's capacity {self.capacity}")
         try:
-            self._pack(self._ticks, i * self._row_size, *values)
+            self.pack_row(self._ticks, i * self.row_size, *values)
         except struct.error as exc:
             raise ValueError(f"a tick row has {self.tick_width} values, got {len(values)}"
                              ) from exc

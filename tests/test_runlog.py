@@ -73,6 +73,22 @@ def test_recorder_rows_fill_the_per_field_arrays(tmp_path):
     assert total == 4 * RunRecorder.bytes_per_tick()
 
 
+def test_the_loops_row_packing_writes_what_write_row_writes():
+    """The loop packs its rows itself (``pack_row`` into ``row_block``): byte for byte the rows
+    :meth:`RunRecorder.write_row` writes, non-finite values, codes and flags included."""
+    n = 6
+    checked, packed = RunRecorder(n), RunRecorder(n)
+    rng = np.random.default_rng(8)
+    for i in range(n):
+        values = rng.normal(size=packed.tick_width - 4).tolist()
+        values[i] = [np.nan, np.inf, -np.inf, 0.0, -0.0, 1e308][i]
+        values += [int(rng.integers(0, 4)), int(rng.integers(0, 4)), bool(i % 2), i % 3 == 0]
+        checked.write_row(i, *values)
+        packed.pack_row(packed.row_block, i * packed.row_size, *values)
+    assert packed.row_block is packed._ticks
+    assert packed.row_block.tobytes() == checked.row_block.tobytes()
+
+
 def test_log_parquet_carries_its_units_in_pandas_attrs_and_the_schema(tmp_path):
     rec = filled_recorder(1000)
     path = tmp_path / "log.parquet"
