@@ -26,7 +26,13 @@ import traceback
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
-from executor.cli_options import add_plant_options, harden, plant_settings
+from executor.cli_options import (
+    add_plant_options,
+    add_reference_options,
+    harden,
+    plant_settings,
+    reference_settings,
+)
 from executor.compare import add_compare_parser
 from executor.errors import ExecutorError, SettingsError
 from executor.execution import execute
@@ -120,6 +126,7 @@ def add_track_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
                    help='JSON list of boxes {"half_extents": [..], "position": [..], '
                         '"rgba": [..], "collision": true|false} (m)')
     add_plant_options(p)
+    add_reference_options(p)
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing but errors")
     p.set_defaults(func=run_track)
     return p
@@ -140,7 +147,7 @@ def run_track(args: argparse.Namespace) -> int:
         time_scaling=not args.no_time_scaling,
         joint_time_scaling=not args.cartesian_scaling_only,
         measurement_noise_std=args.noise, scene=scene, plots=not args.no_plots,
-        **plant_settings(args),
+        **plant_settings(args), **reference_settings(args),
     )
     result = execute(load_plan(args.plan), settings, out_dir=args.out,
                      overwrite=args.overwrite)

@@ -107,6 +107,21 @@ def plant_settings(args: argparse.Namespace) -> dict:
             "payload_mass_kg": args.payload_mass, "payload_com_m": tuple(args.payload_com),
             "payload_known": args.payload_known,
             "friction_feedforward": args.friction_feedforward}
+
+
+def add_reference_options(p: argparse.ArgumentParser) -> None:
+    """``--no-reference-worker``."""
+    p.add_argument("--no-reference-worker", action="store_true",
+                   help="compute the chain shaper -> QP in the loop's process (a batch ahead) "
+                        "instead of a worker process beside the loop; the run is the same bit "
+                        "for bit, the summary's 'reference' says which ran")
+
+
+def reference_settings(args: argparse.Namespace) -> dict:
+    """The :class:`~executor.settings.ExecutorSettings` field of :func:`add_reference_options`."""
+    return {"reference_worker": not args.no_reference_worker}
+
+
 _REPLACEABLE = (None, int, float, str, Path)
 
 
@@ -122,5 +137,5 @@ def harden(parser: argparse.ArgumentParser) -> None:
             action.type = checked
 
 
-__all__ = ["DEFAULT_PLANT", "OPTION_TYPES", "add_plant_options", "harden", "out_dir",
-           "plant_settings", "seed"]
+__all__ = ["DEFAULT_PLANT", "OPTION_TYPES", "add_plant_options", "add_reference_options",
+           "harden", "out_dir", "plant_settings", "reference_settings", "seed"]

@@ -27,6 +27,7 @@ from executor.plan import Plan, SampledPlan
 from executor.plant import Plant
 from executor.plants import controller_deficit_step, controller_model, make_plant
 from executor.prepare import RunSetup, check_run_size, prepare_run
+from executor.reference_pipelined import describe_reference
 from executor.runfolder import RunFolder, open_run_folder
 from executor.runlog import LOG_FILE, LogParts, RunLog, RunRecorder, write_json, write_log
 from executor.sensing import make_estimator
@@ -184,10 +185,14 @@ def _run(plan: Plan, settings: ExecutorSettings, setup: RunSetup, recorder: RunR
                            interrupt, parts)
         fault = run_control_loop(loop)
         description = plant.description
+    # The chain's CPU time is the worker's when it ran in one: the loop's is its own process's.
+    reference = describe_reference(loop.chain)
+    worker_cpu = reference["worker_cpu_s"]
     extra = {"wall_s": loop.wall_s, "cpu_s": loop.cpu_s,
+             "cpu_time_total_s": None if worker_cpu is None else loop.cpu_s + worker_cpu,
              "shaper_limited_ticks": shaper.n_limited, "shaper_junctions": shaper.n_junctions,
              "brake_fraction": loop.brake.fraction if fault is not None else None,
-             "plant": description, "estimator": _describe(estimator)}
+             "plant": description, "estimator": _describe(estimator), "reference": reference}
     return _conclude(plan, settings, setup, recorder.log(), fault, extra, folder, parts)
 
 

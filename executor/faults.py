@@ -41,6 +41,11 @@ class Fault(ExecutorError):
         self.kind, self.message, self.tick = kind, message, tick
         self.detail = {} if detail is None else dict(detail)
 
+    def __reduce__(self) -> tuple:
+        # Exception pickling calls the class with ``args`` (the message only); a fault raised in
+        # the reference worker process crosses a pipe (executor.reference_pipelined).
+        return type(self), (self.kind, self.message, self.tick, self.detail), self.__dict__
+
 
 class Watchdog:
     """Faults visible in the state the controller knows after a step (checked every tick).

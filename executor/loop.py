@@ -53,7 +53,8 @@ from executor.plant import Plant
 from executor.plants import controller_friction, controller_observer, controller_rate_limit
 from executor.prepare import HOLD_S, RunSetup
 from executor.record import complete_rows
-from executor.reference_batched import BATCH_TICKS, BatchedReference, ReferenceChain
+from executor.reference_batched import BATCH_TICKS
+from executor.reference_pipelined import make_reference
 from executor.runlog import (
     FINISH,
     QP_FAILED,
@@ -198,10 +199,10 @@ class ControlLoop:
         self.wall_s = self.cpu_s = 0.0
         self._wall0, self._cpu0 = time.perf_counter(), time.process_time()
         self._t_tick = self._wall0
-        # The chain shaper -> QP is open loop: computed a batch of ticks ahead (0: per tick).
-        self.chain = (BatchedReference(setup, shaper, controller, recorder.capacity,
-                                       REFERENCE_BATCH_TICKS) if REFERENCE_BATCH_TICKS
-                      else ReferenceChain(setup, shaper, controller))
+        # The chain shaper -> QP is open loop: computed a batch of ticks ahead, in a worker
+        # process where it is safe (0: per tick; executor.reference_pipelined).
+        self.chain = make_reference(setup, shaper, controller, recorder.capacity, settings,
+                                    REFERENCE_BATCH_TICKS)
 
     # -- the steps of a tick ---------------------------------------------------------------------
 

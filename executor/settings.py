@@ -138,6 +138,11 @@ class ExecutorSettings:
         fault ``collision``.
     plots : bool
         Write PNG plots into the run folder.
+    reference_worker : bool
+        Compute the chain shaper -> QP in a worker process, in parallel with the control loop
+        (:mod:`executor.reference_pipelined`), where forking is safe and pays off; otherwise,
+        and if False, a batch ahead in the loop's process. The runs are the same bit for bit;
+        the summary's ``reference`` says which ran.
     ik : dict
         Extra :class:`controllers.settings.IKSettings` fields (solver and dt come from above).
 
@@ -178,6 +183,7 @@ class ExecutorSettings:
     friction_feedforward: bool = False
     scene: tuple[Mapping[str, Any], ...] = ()
     plots: bool = True
+    reference_worker: bool = True
     ik: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -214,7 +220,7 @@ class ExecutorSettings:
             raise SettingsError("ExecutorSettings: mismatch and payload_mass_kg need "
                                 "plant='panda' (the ideal plant is the controller's model)")
         for name in ("gui", "time_scaling", "joint_time_scaling", "plots", "payload_known",
-                     "friction_feedforward"):
+                     "friction_feedforward", "reference_worker"):
             if not isinstance(getattr(self, name), bool | np.bool_):
                 raise SettingsError(f"ExecutorSettings.{name} must be true or false, got "
                                     f"{getattr(self, name)!r}")

@@ -35,7 +35,7 @@ def test_help_documents_every_option_and_the_exit_statuses(capsys):
     for option in ("--out", "--overwrite", "--solver", "--rate", "--seed", "--gui",
                    "--no-plots", "--settle", "--max-tracking-error", "--max-deviation",
                    "--max-duration", "--no-time-scaling", "--cartesian-scaling-only", "--noise",
-                   "--scene"):
+                   "--scene", "--no-reference-worker"):
         assert option in text
     flat = " ".join(text.split())
     assert "Exit status: 0 ok; 1 the arm stopped" in flat and "2 bad input" in flat
@@ -115,6 +115,27 @@ def test_track_writes_a_run_folder(tmp_path, capsys):
     code, text, _ = run_main(["track", str(fast), "--out", str(tmp_path / "fast"),
                               "--no-plots", "--no-time-scaling"], capsys)
     assert code == cli.EXIT_FAULT == 1 and "status: ok" not in text
+
+
+def test_no_reference_worker_runs_the_chain_in_the_loops_process(tmp_path, capsys):
+    """The flag reaches the settings and the summary says which chain ran."""
+    plan_path = tmp_path / "circle.csv"
+    from executor.plan import circle_plan
+
+    circle_plan(frequency_hz=1.0, turns=1.5, ease_s=0.2).to_csv(plan_path)
+    kinds = {}
+    for flag in ((), ("--no-reference-worker",)):
+        out = tmp_path / f"run{len(flag)}"
+        code, _, _ = run_main(["track", str(plan_path), "--out", str(out), "--no-plots",
+                               "--plant", "ideal", "-q", *flag], capsys)
+        assert code == cli.EXIT_OK
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["settings"]["reference_worker"] is not bool(flag)
+        kinds[flag] = summary["reference"]
+    assert kinds[()]["kind"] == "pipelined" and kinds[()]["worker_unavailable"] is None
+    assert kinds[("--no-reference-worker",)] == {
+        "kind": "batched", "batch_ticks": 64, "worker_cpu_s": 0.0,
+        "worker_unavailable": "reference_worker is off"}
 
 
 def test_subcommands_from_outside_get_the_same_contract(capsys, tmp_path):

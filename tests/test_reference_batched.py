@@ -1,5 +1,6 @@
-"""The chain shaper -> QP computed a batch ahead gives the loop's per-tick chain, tick by tick
-and on whole runs: targets, commands, counters, faults at their ticks, logs and summaries."""
+"""The chain shaper -> QP computed a batch ahead (in the loop's process or in a worker process)
+gives the loop's per-tick chain, tick by tick and on whole runs: targets, commands, counters,
+faults at their ticks, logs and summaries."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from scipy.spatial.transform import Rotation
 
 import executor.execution as execution_module
 import executor.loop as loop_module
+import executor.reference_pipelined as reference_pipelined
 from controllers.diffik_fused import FusedDiffIKController
 from controllers.errors import QPInfeasibleError
 from executor import execute, load_plan
@@ -21,15 +23,18 @@ from executor.faults import Fault
 from executor.plan import Plan, circle_plan
 from executor.prepare import prepare_run
 from executor.reference_batched import BATCH_TICKS, BatchedReference, ReferenceChain
+from executor.reference_pipelined import PipelinedReference
 from executor.runlog import FINISH, QP_OK, SETTLE, TRACK
 from executor.shaping import CartesianShaper
 from executor.shaping_batched import BatchedShaper
 from executor.sim import PandaSim
 from tests.executor_helpers import CIRCLE, FAST, TABLE, descent_plan, two_metre_plan
+from tests.process_helpers import worker_processes
 
 TIMING = ("tick_us", "qp_solve_us")
 # What a run reports of its time; everything else of the summary must be equal.
-TIMING_KEYS = ("wall_time_s", "cpu_time_s", "real_time_factor", "real_time_factor_cpu",
+TIMING_KEYS = ("wall_time_s", "cpu_time_s", "cpu_time_total_s", "real_time_factor",
+               "real_time_factor_cpu",
                "tick_us_median", "tick_us_p99", "qp_solve_us_median", "wall_s", "cpu_s")
 _STEP = PandaSim.step  # the simulator's own, wrapped once per run
 
@@ -78,12 +83,16 @@ def _phase(setup, i):
     return k, SETTLE if k < 0 else TRACK if k < setup.reference.n_steps else FINISH
 
 
-@pytest.mark.parametrize("batch", [None, 1, 7, 256, 5000])
+@pytest.mark.parametrize(("batch", "cls"), [
+    (None, None), (1, BatchedReference), (7, BatchedReference), (256, BatchedReference),
+    (5000, BatchedReference), (1, PipelinedReference), (7, PipelinedReference),
+    (5000, PipelinedReference)])
 @pytest.mark.parametrize("oriented", [False, True])
-def test_chain_ticks_and_counters_are_the_written_out_chains(robot, batch, oriented):
+def test_chain_ticks_and_counters_are_the_written_out_chains(robot, batch, cls, oriented):
     """Settle, track, finish: each tick's target, command and counters, per tick (None: the
-    loop's per-tick path) and a batch ahead (5000: the whole run in one batch, longer than
-    the plan), as the chain written out has them at that tick."""
+    loop's per-tick path) and a batch ahead, here or in a worker process (5000: the whole
+    run in one batch, longer than the plan), as the chain written out has them at that
+    tick."""
     plan = oriented_plan(robot) if oriented else circle_plan(frequency_hz=1.0, turns=0.5,
                                                              ease_s=0.0)
     n_ticks = 1200
@@ -93,7 +102,7 @@ def test_chain_ticks_and_counters_are_the_written_out_chains(robot, batch, orien
     assert (setup.rotations is not None) == oriented
     setup, controller, shaper = _chain(FAST, robot, plan)
     chain = (ReferenceChain(setup, shaper, controller) if batch is None else
-             BatchedReference(setup, BatchedShaper(shaper), controller, n_ticks, batch))
+             cls(setup, BatchedShaper(shaper), controller, n_ticks, batch))
     q_ref, position = setup.q_start.tolist(), setup.reference.position[0].tolist()
     for i, row in enumerate(expected):
         k, phase = _phase(setup, i)
@@ -105,28 +114,32 @@ def test_chain_ticks_and_counters_are_the_written_out_chains(robot, batch, orien
         assert chain.at_rest == row[5], i
         q_ref, position = q_next, target[0]
     assert expected[-1][4] == 1 and expected[-1][3] > 0  # a junction, limited ticks
-    # Nothing computed past the loop's end: the counters are the last tick's.
+    # Nothing computed past the loop's end: the counters are the last tick's (the shaper the
+    # chain was given: the run's summary reads it).
     chain.discard()
-    assert (shaper.n_limited, controller.n_shortcut, controller.n_steps) == \
+    assert (chain.shaper.n_limited, controller.n_shortcut, controller.n_steps) == \
         (expected[-1][3], expected[-1][6], expected[-1][7])
     if batch is not None:
         with pytest.raises(ValueError, match="in order"):
             chain.target(n_ticks + 1)
 
 
-def test_a_stop_discards_the_ticks_ahead_and_restores_the_counters(robot):
-    """After tick 150 of batches of 100 (50 computed ahead) the counters are tick 150's."""
+@pytest.mark.parametrize("cls", [BatchedReference, PipelinedReference])
+def test_a_stop_discards_the_ticks_ahead_and_restores_the_counters(robot, cls):
+    """After tick 150 of batches of 100 (50 computed ahead) the counters are tick 150's (the
+    worker's controller and shaper counted; this process's never moved)."""
     plan = circle_plan(frequency_hz=1.0, turns=0.5, ease_s=0.0)
     setup, controller, shaper = _chain(FAST, robot, plan)
     expected = _per_tick(setup, controller, shaper, 151)
     setup, controller, shaper = _chain(FAST, robot, plan)
     batched = BatchedShaper(shaper)
-    ahead = BatchedReference(setup, batched, controller, 1000, 100)
+    ahead = cls(setup, batched, controller, 1000, 100)
     for i in range(151):
         ahead.target(i)
         ahead.command()
-    assert controller.n_steps == 200  # computed ahead
+    assert controller.n_steps == (200 if cls is BatchedReference else 0)  # computed ahead
     ahead.discard()
+    assert worker_processes() == []
     assert (batched.n_limited, batched.n_junctions, batched.at_rest, controller.n_shortcut,
             controller.n_steps) == expected[-1][3:]
 
@@ -157,8 +170,11 @@ class _FailingShaper(CartesianShaper):
         return result
 
 
+@pytest.mark.parametrize("chain_cls", [BatchedReference, PipelinedReference])
 @pytest.mark.parametrize("where", ["qp", "shaper", "unreachable"])
-def test_an_error_is_raised_at_its_tick_and_nothing_is_computed_past_it(robot, where):
+def test_an_error_is_raised_at_its_tick_and_nothing_is_computed_past_it(robot, where, chain_cls):
+    """Here: the controller's calls stop at the failing tick; in the worker: its counters
+    (snapshot) say so and the worker ends by itself right after the failing tick."""
     plan = two_metre_plan() if where == "unreachable" else circle_plan(frequency_hz=1.0,
                                                                       turns=0.5, ease_s=0.2)
     setup = prepare_run(plan, FAST, robot)
@@ -171,7 +187,7 @@ def test_an_error_is_raised_at_its_tick_and_nothing_is_computed_past_it(robot, w
     assert (setup.unreachable_tick is not None) == (where == "unreachable")
     if where != "qp":
         controller.fail_at = 10**9
-    ahead = BatchedReference(setup, shaper, controller, 10000, 64)
+    ahead = chain_cls(setup, shaper, controller, 10000, 64)
     for i in range(fail):
         ahead.target(i)
         ahead.command()
@@ -180,13 +196,22 @@ def test_an_error_is_raised_at_its_tick_and_nothing_is_computed_past_it(robot, w
         ahead.target(fail)
         with pytest.raises(QPInfeasibleError, match="injected"):
             ahead.command()
-        assert calls == fail + 1  # its batch stopped at the failing call
+        expected_calls = fail + 1  # its batch stopped at the failing call
     else:
         with pytest.raises(ShapingError if where == "shaper" else Fault) as raised:
             ahead.target(fail)
-        assert calls == fail  # the failing tick's QP never ran
+        expected_calls = fail  # the failing tick's QP never ran
         if where == "unreachable":
             assert raised.value.kind == "unreachable" and raised.value.tick == fail
+    if chain_cls is BatchedReference:
+        assert calls == expected_calls
+    else:  # the worker stopped after its failing tick: it ended on its own
+        assert calls == 0 and ahead._worker._exited(block=True)
+        assert ahead._worker._how == "exited with status 0"
+        ahead.discard()
+        # n_steps counts the QP's successful calls: the failing one is not one
+        assert controller.n_steps == fail
+    assert worker_processes() == []
 
 
 def test_bad_batch_and_out_of_order_ticks_are_refused(robot):
@@ -204,10 +229,12 @@ def test_bad_batch_and_out_of_order_ticks_are_refused(robot):
 
 
 def _run(monkeypatch, batch, plan, settings, robot, controller=FusedDiffIKController,
-         shaper=CartesianShaper, inject=None):
-    """One run with ``batch`` ticks ahead (0: the loop's per-tick path); its result and its
-    controller (counters)."""
+         shaper=CartesianShaper, inject=None, worker=False):
+    """One run with ``batch`` ticks ahead (0: the loop's per-tick path), in a worker process
+    if ``worker`` (however short the run); its result and its controller (counters)."""
     made = []
+    settings = dataclasses.replace(settings, reference_worker=worker)
+    monkeypatch.setattr(reference_pipelined, "MIN_WORKER_TICKS", 0)
 
     class Recorded(controller):
         def __init__(self, *args, **kwargs):
@@ -224,15 +251,27 @@ def _run(monkeypatch, batch, plan, settings, robot, controller=FusedDiffIKContro
             return _STEP(self, torques)
 
         monkeypatch.setattr(PandaSim, "step", signalling)
-    return execute(plan, settings, robot=robot), made[0]
+    result = execute(plan, settings, robot=robot)
+    kind = "pipelined" if worker and batch else "batched" if batch else "per_tick"
+    assert result.summary["reference"]["kind"] == kind
+    if kind == "pipelined":  # the chain's CPU time is the worker's, not the loop's
+        assert result.summary["reference"]["worker_cpu_s"] > 0
+        assert result.summary["cpu_time_total_s"] == pytest.approx(
+            result.summary["cpu_time_s"] + result.summary["reference"]["worker_cpu_s"])
+    assert worker_processes() == []  # killed and reaped, whatever ended the run
+    return result, made[0]
 
 
 def _assert_same_run(batched, plain) -> None:
+    """Equal logs, summaries and counters, but for the time taken and which chain ran."""
     (b, b_ctrl), (p, p_ctrl) = batched, plain
-    keys = set(p.summary) - set(TIMING_KEYS)
-    assert set(b.summary) - set(TIMING_KEYS) == keys
+    keys = set(p.summary) - set(TIMING_KEYS) - {"reference", "settings"}
+    assert set(b.summary) - set(TIMING_KEYS) - {"reference", "settings"} == keys
     for key in keys:
         assert b.summary[key] == p.summary[key], key
+    assert ({**b.summary["settings"], "reference_worker": None}
+            == {**p.summary["settings"], "reference_worker": None})
+    assert b.summary["reference"]["batch_ticks"] >= 1
     assert set(b.log.arrays) == set(p.log.arrays)
     for name, array in p.log.arrays.items():
         if name not in TIMING:
@@ -256,7 +295,9 @@ def test_runs_are_the_per_tick_loops(monkeypatch, robot, plant, noise, plan):
     phases = set(np.unique(plain[0].log["phase"]))
     assert {SETTLE, TRACK, FINISH} <= phases
     for batch in (BATCH_TICKS, 7):
-        _assert_same_run(_run(monkeypatch, batch, loaded, settings, robot), plain)
+        for worker in (False, True):
+            _assert_same_run(_run(monkeypatch, batch, loaded, settings, robot, worker=worker),
+                             plain)
 
 
 @pytest.mark.parametrize(("case", "status"), [
@@ -288,5 +329,6 @@ def test_runs_that_stop_mid_batch_are_the_per_tick_loops(monkeypatch, robot, cas
     else:  # inside a batch, not at its first or last tick
         assert plain[0].summary["fault"]["tick"] % BATCH_TICKS not in (0, BATCH_TICKS - 1)
     for batch in batches:
-        batched = _run(monkeypatch, batch, plan, settings, robot, **kwargs)
-        _assert_same_run(batched, plain)
+        for worker in (False, True):
+            batched = _run(monkeypatch, batch, plan, settings, robot, worker=worker, **kwargs)
+            _assert_same_run(batched, plain)

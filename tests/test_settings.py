@@ -41,6 +41,7 @@ from executor.settings import ExecutorSettings
     ({"cartesian_v_max": -1.0}, "cartesian_v_max"),
     ({"plant": "real"}, "unknown plant"),
     ({"time_scaling": "yes"}, "time_scaling"),
+    ({"reference_worker": 1}, "reference_worker must be true or false"),
     ({"ik": {"dt": 0.1}}, "reserved"),
     ({"ik": {"no_such_field": 1}}, "unknown"),
     ({"scene": ({"half_extents": [0.1, 0.0, 0.1], "position": [0, 0, 0]},)}, "half_extents"),

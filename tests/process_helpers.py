@@ -1,0 +1,35 @@
+"""Processes seen through /proc: the children of this process, the members of a group."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+
+def _stats() -> list[tuple[int, str, int, int]]:
+    """``(pid, state, ppid, pgrp)`` of every process readable in /proc."""
+    out = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            text = (entry / "stat").read_text()
+        except OSError:  # ended meanwhile
+            continue
+        # "pid (comm) state ppid pgrp ...": comm may hold spaces and parentheses.
+        fields = text[text.rindex(")") + 2:].split()
+        out.append((int(entry.name), fields[0], int(fields[1]), int(fields[2])))
+    return out
+
+
+def worker_processes(parent: int | None = None) -> list[tuple[int, str]]:
+    """``(pid, state)`` of every child of ``parent`` (this process), zombies included."""
+    parent = os.getpid() if parent is None else parent
+    return [(pid, state) for pid, state, ppid, _ in _stats() if ppid == parent]
+
+
+def group_processes(pgrp: int, alive_only: bool = True) -> list[tuple[int, str]]:
+    """``(pid, state)`` of the members of process group ``pgrp`` (zombies left out if
+    ``alive_only``: an orphan's zombie waits on an init that may not reap)."""
+    return [(pid, state) for pid, state, _, group in _stats()
+            if group == pgrp and not (alive_only and state in "ZX")]
