@@ -1,9 +1,7 @@
 """Benchmark of the executor's closed loop at 1 kHz against a bare simulator and a pink loop.
 
-Measured in one process, in alternating rounds so that the machine's load hits all alike:
-
-Wall-clock figures are reported with their CPU-time twins (``*_cpu``), which other processes
-preempting this one do not inflate.
+Measured in one process, in alternating rounds so that the machine's load hits all alike;
+wall-clock figures with their CPU-time twins (``*_cpu``), which preemption does not inflate:
 
 - the baseline: the bare simulator (``PandaSim.step`` + ``PandaSim.state``: PyBullet's torque
   command, step and joint readout, what the loop pays for the plant) holding the arm under
@@ -26,31 +24,34 @@ preempting this one do not inflate.
 - one joint-control command alone (``joint_command_us``, CPU time, alternating rounds) on each
   preset's controller, the plain class (:class:`~executor.joint_control.JointTorqueControl`)
   and the loop's fast path (:class:`~executor.joint_control_fused.FusedJointTorqueControl`);
-- the split of our tick, on each plant, from one more run whose plant, controller, shaper and
-  joint control are wrapped in timers: plant (step and readout), QP
-  (:meth:`~controllers.FusedDiffIKController.command`), ruckig (the shaper's updates, which
-  :class:`~executor.shaping_batched.BatchedShaper` runs a batch of ticks ahead; the chain
-  shaper -> QP itself runs a batch of ticks ahead of the loop,
+- the chain shaper -> QP in a worker process (``reference: "pipelined"``,
+  :class:`~executor.reference_pipelined.PipelinedReference`): ``loop_tick_us``, ``*_cpu_us``
+  are the loop process's, without it; the worker's CPU per tick and both together
+  (``loop_tick_cpu_total_us``) are the work done: the parallel saving is not less work;
+- the split of our tick, on each plant, from one more run (the chain in the loop's process:
+  timers count in their process) whose plant, controller, shaper and joint control are wrapped
+  in timers: plant (step and readout), QP (:meth:`~controllers.FusedDiffIKController.command`),
+  ruckig (the shaper's updates, which :class:`~executor.shaping_batched.BatchedShaper` runs a
+  batch of ticks ahead; the chain shaper -> QP runs a batch ahead too,
   :class:`~executor.reference_batched.BatchedReference`, so both figures are their calls' time
-  where they ran, a run's ticks computed ahead and not used included), joint control
-  (the loop's class; of it, the disturbance observer's
-  estimate with the mass matrix of its bound, timed on the plain class only: ``null`` for the
-  fast path, which runs it inline, see ``--joint-control plain``; and the torque-limit QP of
-  the ticks that need it) and the
-  rest (kinematics for the watchdog, recording, estimation, bookkeeping and the record's
-  completion), in µs of process CPU time per tick (means, so that they add up to the run's
-  CPU time: on the shared machine wall-clock parts mostly measure preemption). Each timed call
-  adds the cost of two ``process_time`` readings (about 2.4 µs each on the shared machine) to
-  its part; the headline ticks come from untimed runs.
+  where they ran, ticks computed ahead and not used included), joint control (the loop's
+  class; of it, the disturbance observer's estimate with the mass matrix of its bound, timed on
+  the plain class only: ``null`` for the fast path, which runs it inline, see
+  ``--joint-control plain``; and the torque-limit QP of the ticks that need it) and the rest
+  (kinematics for the watchdog, recording, estimation, bookkeeping and the record's
+  completion), in µs of process CPU time per tick (means, so that they add up to the run's CPU
+  time: on the shared machine wall-clock parts mostly measure preemption). Each timed call adds
+  the cost of two ``process_time`` readings (about 2.4 µs each on the shared machine) to its
+  part; the headline ticks come from untimed runs.
 
 Targets: ours >= 1.8 x the pink loop's real-time factor; our tick <= 4.5 x the bare step; a
 real-time factor of at least 12 (a quiet-machine number: ``load_average`` is reported); the
 panda plant's tick <= 1.15 x the ideal plant's.
 
-Usage: ``python bench/executor_bench.py [--runs N] [--joint-control plain|fused]
-[--reference per-tick|batched]`` (``plain``: every loop of the bench runs the plain joint
-control; ``per-tick``: every loop computes the chain shaper -> QP one tick at a time,
-:class:`~executor.reference_batched.ReferenceChain`; for before/after rounds.)
+Usage: ``python bench/executor_bench.py [--runs N] [--joint-control plain|fused] [--reference
+pipelined|batched|per-tick]`` (for before/after rounds: ``plain``, every loop runs the plain
+joint control; ``batched``, the chain shaper -> QP a batch ahead in the loop's process,
+:class:`~executor.reference_batched.BatchedReference`; ``per-tick``, one tick at a time.)
 """
 
 from __future__ import annotations
@@ -61,6 +62,7 @@ import os
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -89,7 +91,9 @@ TARGET_PANDA_VS_IDEAL = 1.15
 PLAN = Path(__file__).resolve().parents[1] / "plans" / "circle.csv"
 CAVEAT = ("Shared machine: absolute times grow with its load (see load_average); the ratios to "
           "the bare simulator step and to the pink loop of the same run are the comparable "
-          "numbers. The 12x target is meant for a quiet machine.")
+          "numbers. The 12x target is meant for a quiet machine. Reference 'pipelined': the "
+          "chain shaper -> QP runs on a second core, left out of loop_tick_us and "
+          "loop_tick_cpu_us; loop_tick_cpu_total_us (loop + worker) is the work done.")
 
 
 def bare_sim_step_us(robot: PandaModel, n_steps: int = 3000) -> float:
@@ -167,16 +171,7 @@ def pink_loop(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
 
 
 def _timed(cls: type, name: str, bucket: dict, key: str) -> type:
-    original = getattr(cls, name)
-
-    def wrapper(self, *args, **kwargs):
-        t0 = time.process_time()
-        try:
-            return original(self, *args, **kwargs)
-        finally:
-            bucket[key] += time.process_time() - t0
-
-    return type(cls.__name__, (cls,), {name: wrapper})
+    return type(cls.__name__, (cls,), {name: _timed_method(getattr(cls, name), bucket, key)})
 
 
 def plant_step_us(robot: PandaModel, rounds: int, n_steps: int = 3000) -> dict:
@@ -249,7 +244,7 @@ def tick_split(plan, settings: ExecutorSettings, robot: PandaModel) -> dict:
                                              "observer").update
     loop_module.JointTorqueControl = _timed(joints, "_within_torque", bucket, "torque_qp")
     try:
-        s = execute(plan, settings, robot=robot).summary
+        s = execute(plan, replace(settings, reference_worker=False), robot=robot).summary
     finally:
         (execution_module.make_plant, execution_module.FusedDiffIKController,
          execution_module.CartesianShaper, loop_module.JointTorqueControl) = saved
@@ -271,8 +266,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--runs", type=int, default=3, help="alternating rounds (median)")
     parser.add_argument("--joint-control", choices=("fused", "plain"), default="fused",
                         help="the joint control every loop runs (plain: the reference class)")
-    parser.add_argument("--reference", choices=("batched", "per-tick"), default="batched",
-                        help="the chain shaper -> QP a batch ahead, or one tick at a time")
+    parser.add_argument("--reference", choices=("pipelined", "batched", "per-tick"),
+                        default="pipelined", help="the chain shaper -> QP in a worker process, "
+                        "a batch ahead in the loop's process, or one tick at a time")
     args = parser.parse_args(argv)
     loop_class, batch = loop_module.JointTorqueControl, loop_module.REFERENCE_BATCH_TICKS
     if args.joint_control == "plain":
@@ -285,13 +281,22 @@ def main(argv: list[str] | None = None) -> dict:
         loop_module.JointTorqueControl, loop_module.REFERENCE_BATCH_TICKS = loop_class, batch
 
 
+def _median(summaries: list[dict], key: str) -> float:
+    return float(np.median([r[key] for r in summaries]))
+
+
+def _us_per_tick(summaries: list[dict], key: str) -> float:  # median of a time (s) per tick
+    return float(np.median([1e6 * r[key] / r["n_ticks"] for r in summaries]))
+
+
 def _main(args: argparse.Namespace) -> dict:
     load_before = os.getloadavg()
     robot = PandaModel()
     plan = load_plan(PLAN)
-    settings = ExecutorSettings(plant="ideal", plots=False)
+    worker = args.reference == "pipelined"
+    settings = ExecutorSettings(plant="ideal", plots=False, reference_worker=worker)
     # The realistic plant at its own preset (its gains, the rate box in the controller).
-    panda_settings = ExecutorSettings(plant="panda", plots=False)
+    panda_settings = ExecutorSettings(plant="panda", plots=False, reference_worker=worker)
     ours, pinks, baselines, pandas = [], [], [], []
     for _ in range(args.runs):
         baselines.append(bare_sim_step_us(robot))
@@ -309,41 +314,45 @@ def _main(args: argparse.Namespace) -> dict:
 
     s = ours[0]
     n = s["n_ticks"]
-    rtf = float(np.median([r["real_time_factor"] for r in ours]))
-    tick_us = float(np.median([1e6 * r["wall_time_s"] / n for r in ours]))
+    rtf = _median(ours, "real_time_factor")
+    tick_us = _us_per_tick(ours, "wall_time_s")
     baseline_us = float(np.median(baselines))
     pink_rtf = float(np.median([p["n_ticks"] * settings.dt / p["wall_s"] for p in pinks]))
     pink_tick_us = float(np.median([1e6 * p["wall_s"] / p["n_ticks"] for p in pinks]))
     vs_pink = rtf / pink_rtf
     tick_vs_step = tick_us / baseline_us
     # The same in process CPU time, which other processes preempting this one do not inflate.
-    tick_cpu_us = float(np.median([1e6 * r["cpu_time_s"] / n for r in ours]))
+    tick_cpu_us = _us_per_tick(ours, "cpu_time_s")
     pink_tick_cpu_us = float(np.median([1e6 * p["cpu_s"] / p["n_ticks"] for p in pinks]))
-    panda_tick_us = float(np.median([1e6 * r["wall_time_s"] / r["n_ticks"] for r in pandas]))
-    panda_tick_cpu_us = float(np.median([1e6 * r["cpu_time_s"] / r["n_ticks"] for r in pandas]))
+    panda_tick_us = _us_per_tick(pandas, "wall_time_s")
+    panda_tick_cpu_us = _us_per_tick(pandas, "cpu_time_s")
     panda_ratio = panda_tick_us / tick_us
+    worker_cpu_us = _us_per_tick([{**r["reference"], "n_ticks": n} for r in ours], "worker_cpu_s")
+    tick_cpu_total_us = _us_per_tick(ours, "cpu_time_total_s")
+    panda_total_us = _us_per_tick(pandas, "cpu_time_total_s")
     report = {
         "benchmark": "executor closed loop, shipped circle (9 s), 1 kHz, DAQP",
         "status": s["status"],
         "n_ticks": n,
         "runs": args.runs,
         "joint_control": args.joint_control,
-        "reference": args.reference,
+        "reference": ours[0]["reference"]["kind"],  # pipelined: in a worker process
+        "reference_worker_unavailable": ours[0]["reference"]["worker_unavailable"],
         "reference_batch_ticks": loop_module.REFERENCE_BATCH_TICKS,
         "real_time_factor": round(rtf, 3),
         "real_time_factor_runs": [round(r["real_time_factor"], 3) for r in ours],
-        "real_time_factor_cpu": round(float(np.median([r["real_time_factor_cpu"]
-                                                       for r in ours])), 3),
+        "real_time_factor_cpu": round(_median(ours, "real_time_factor_cpu"), 3),
         "real_time_factor_end_to_end": round(written["sim_time_s"] / end_to_end_s, 3),
         "loop_tick_us": round(tick_us, 2),
-        "control_tick_us_median": round(float(np.median([r["tick_us_median"] for r in ours])),
-                                        2),
-        "qp_solve_us_median": round(float(np.median([r["qp_solve_us_median"] for r in ours])),
-                                    2),
+        "control_tick_us_median": round(_median(ours, "tick_us_median"), 2),
+        "qp_solve_us_median": round(_median(ours, "qp_solve_us_median"), 2),
         "baseline_sim_step_us_median": round(baseline_us, 2),
         "loop_tick_vs_sim_step_ratio": round(tick_vs_step, 3),
         "loop_tick_cpu_us": round(tick_cpu_us, 2),
         "loop_tick_cpu_vs_sim_step_ratio": round(tick_cpu_us / baseline_us, 3),
+        "reference_worker_cpu_us_per_tick": round(worker_cpu_us, 2),
+        "loop_tick_cpu_total_us": round(tick_cpu_total_us, 2),
+        "loop_tick_cpu_total_vs_sim_step_ratio": round(tick_cpu_total_us / baseline_us, 3),
         "pink_loop": {"real_time_factor": round(pink_rtf, 3),
                       "loop_tick_us": round(pink_tick_us, 2),
                       "tracking_rms_mm": round(pinks[0]["tracking_rms_mm"], 4),
@@ -354,11 +363,11 @@ def _main(args: argparse.Namespace) -> dict:
         # The realistic plant is the command line's default (the headline figures above are
         # the ideal plant's): its own real-time factor and tick against the bare step.
         "panda_plant": {"status": pandas[0]["status"],
-                        "real_time_factor": round(float(np.median(
-                            [r["real_time_factor"] for r in pandas])), 3),
+                        "real_time_factor": round(_median(pandas, "real_time_factor"), 3),
                         "loop_tick_us": round(panda_tick_us, 2),
                         "tick_vs_sim_step_ratio": round(panda_tick_us / baseline_us, 3),
                         "loop_tick_cpu_us": round(panda_tick_cpu_us, 2),
+                        "loop_tick_cpu_total_us": round(panda_total_us, 2),
                         "tracking_rms_mm": round(pandas[0]["tracking_rms_mm"], 4)},
         "panda_vs_ideal_tick_ratio": round(panda_ratio, 3),
         "panda_vs_ideal_tick_ratio_cpu": round(panda_tick_cpu_us / tick_cpu_us, 3),

@@ -35,6 +35,7 @@ import contextlib
 import ctypes
 import fcntl
 import gc
+import multiprocessing
 import os
 import pickle
 import signal
@@ -91,6 +92,11 @@ def worker_unavailable(settings, n_ticks: int) -> str | None:
     ray = sys.modules.get("ray")
     if ray is not None and getattr(ray, "is_initialized", lambda: False)():
         return "inside a Ray process: forking is unsafe"
+    if len(os.sched_getaffinity(0)) < 2:
+        return "one CPU for this process: nothing would run in parallel"
+    if multiprocessing.parent_process() is not None:
+        # A pool's workers already fill the cores: a second process per run only adds work.
+        return "inside a process pool's worker: its siblings use the other cores"
     if n_ticks < MIN_WORKER_TICKS:
         return f"{n_ticks} ticks: the fork costs more than the worker saves"
     return None

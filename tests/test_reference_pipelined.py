@@ -263,6 +263,19 @@ def test_the_worker_is_used_only_where_forking_is_safe_and_pays_off(monkeypatch,
     monkeypatch.setitem(sys.modules, "ray", ray)
     assert worker_unavailable(FAST, 5000) == "inside a Ray process: forking is unsafe"
     monkeypatch.delitem(sys.modules, "ray")
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
+    assert worker_unavailable(FAST, 5000).startswith("one CPU for this process")
+    monkeypatch.undo()
+    # In a loky worker, as scenarios.batch runs executions (in a process of its own: the pool
+    # leaves helper processes behind).
+    code = ("from joblib.externals.loky import ProcessPoolExecutor\n"
+            "from executor.reference_pipelined import worker_unavailable\n"
+            "from tests.executor_helpers import FAST\n"
+            "with ProcessPoolExecutor(max_workers=1) as pool:\n"
+            "    print(pool.submit(worker_unavailable, FAST, 5000).result())\n")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
+                         text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert "inside a process pool's worker" in out.stdout, out.stderr
     monkeypatch.setattr(sys, "platform", "darwin")
     assert worker_unavailable(FAST, 5000) == "no fork with PR_SET_PDEATHSIG on darwin"
     monkeypatch.undo()
