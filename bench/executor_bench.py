@@ -27,7 +27,7 @@ wall-clock figures with their CPU-time twins (``*_cpu``), which preemption does 
 - the chain shaper -> QP in a worker process (``reference: "pipelined"``,
   :class:`~executor.reference_pipelined.PipelinedReference`): ``loop_tick_us``, ``*_cpu_us``
   are the loop process's, without it; the worker's CPU per tick and both together
-  (``loop_tick_cpu_total_us``) are the work done: the parallel saving is not less work;
+  (``loop_total_us``) are the work done: the parallel saving is not less work;
 - the split of our tick, on each plant, from one more run (the chain in the loop's process:
   timers count in their process) whose plant, controller, shaper and joint control are wrapped
   in timers: plant (step and readout), QP (:meth:`~controllers.FusedDiffIKController.command`),
@@ -93,7 +93,7 @@ CAVEAT = ("Shared machine: absolute times grow with its load (see load_average);
           "the bare simulator step and to the pink loop of the same run are the comparable "
           "numbers. The 12x target is meant for a quiet machine. Reference 'pipelined': the "
           "chain shaper -> QP runs on a second core, left out of loop_tick_us and "
-          "loop_tick_cpu_us; loop_tick_cpu_total_us (loop + worker) is the work done.")
+          "loop_tick_cpu_us; loop_total_us (loop + worker) is the work done.")
 
 
 def bare_sim_step_us(robot: PandaModel, n_steps: int = 3000) -> float:
@@ -285,6 +285,11 @@ def _median(summaries: list[dict], key: str) -> float:
     return float(np.median([r[key] for r in summaries]))
 
 
+def _with_cpu(result) -> dict:  # the summary, with the CPU time of the loop and the worker
+    return {**result.summary, "loop_cpu_s": result.cpu_s["loop"],
+            "worker_cpu_s": result.cpu_s["reference_worker"]}
+
+
 def _us_per_tick(summaries: list[dict], key: str) -> float:  # median of a time (s) per tick
     return float(np.median([1e6 * r[key] / r["n_ticks"] for r in summaries]))
 
@@ -300,8 +305,8 @@ def _main(args: argparse.Namespace) -> dict:
     ours, pinks, baselines, pandas = [], [], [], []
     for _ in range(args.runs):
         baselines.append(bare_sim_step_us(robot))
-        ours.append(execute(plan, settings, robot=robot).summary)
-        pandas.append(execute(plan, panda_settings, robot=robot).summary)
+        ours.append(_with_cpu(execute(plan, settings, robot=robot)))
+        pandas.append(_with_cpu(execute(plan, panda_settings, robot=robot)))
         pinks.append(pink_loop(plan, settings, robot))
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
@@ -322,19 +327,17 @@ def _main(args: argparse.Namespace) -> dict:
     vs_pink = rtf / pink_rtf
     tick_vs_step = tick_us / baseline_us
     # The same in process CPU time, which other processes preempting this one do not inflate.
-    tick_cpu_us = _us_per_tick(ours, "cpu_time_s")
+    tick_cpu_us = _us_per_tick(ours, "loop_cpu_s")
     pink_tick_cpu_us = float(np.median([1e6 * p["cpu_s"] / p["n_ticks"] for p in pinks]))
     panda_tick_us = _us_per_tick(pandas, "wall_time_s")
-    panda_tick_cpu_us = _us_per_tick(pandas, "cpu_time_s")
+    panda_tick_cpu_us = _us_per_tick(pandas, "loop_cpu_s")
     panda_ratio = panda_tick_us / tick_us
-    worker_cpu_us = _us_per_tick([{**r["reference"], "n_ticks": n} for r in ours], "worker_cpu_s")
-    tick_cpu_total_us = _us_per_tick(ours, "cpu_time_total_s")
-    panda_total_us = _us_per_tick(pandas, "cpu_time_total_s")
+    worker_cpu_us = _us_per_tick(ours, "worker_cpu_s")
+    total_us = _us_per_tick(ours, "cpu_time_s")  # the loop's and the worker's
+    panda_total_us = _us_per_tick(pandas, "cpu_time_s")
     report = {
         "benchmark": "executor closed loop, shipped circle (9 s), 1 kHz, DAQP",
-        "status": s["status"],
-        "n_ticks": n,
-        "runs": args.runs,
+        "status": s["status"], "n_ticks": n, "runs": args.runs,
         "joint_control": args.joint_control,
         "reference": ours[0]["reference"]["kind"],  # pipelined: in a worker process
         "reference_worker_unavailable": ours[0]["reference"]["worker_unavailable"],
@@ -351,15 +354,15 @@ def _main(args: argparse.Namespace) -> dict:
         "loop_tick_cpu_us": round(tick_cpu_us, 2),
         "loop_tick_cpu_vs_sim_step_ratio": round(tick_cpu_us / baseline_us, 3),
         "reference_worker_cpu_us_per_tick": round(worker_cpu_us, 2),
-        "loop_tick_cpu_total_us": round(tick_cpu_total_us, 2),
-        "loop_tick_cpu_total_vs_sim_step_ratio": round(tick_cpu_total_us / baseline_us, 3),
+        "loop_total_us": round(total_us, 2),
+        "loop_tick_cpu_total_vs_sim_step_ratio": round(total_us / baseline_us, 3),
         "pink_loop": {"real_time_factor": round(pink_rtf, 3),
                       "loop_tick_us": round(pink_tick_us, 2),
                       "tracking_rms_mm": round(pinks[0]["tracking_rms_mm"], 4),
                       "tick_vs_sim_step_ratio": round(pink_tick_us / baseline_us, 3),
                       "loop_tick_cpu_us": round(pink_tick_cpu_us, 2)},
         "ours_vs_pink_real_time_factor_ratio": round(vs_pink, 3),
-        "ours_vs_pink_real_time_factor_ratio_cpu": round(pink_tick_cpu_us / tick_cpu_us, 3),
+        "ours_vs_pink_real_time_factor_ratio_cpu": round(pink_tick_cpu_us / total_us, 3),
         # The realistic plant is the command line's default (the headline figures above are
         # the ideal plant's): its own real-time factor and tick against the bare step.
         "panda_plant": {"status": pandas[0]["status"],
@@ -367,22 +370,19 @@ def _main(args: argparse.Namespace) -> dict:
                         "loop_tick_us": round(panda_tick_us, 2),
                         "tick_vs_sim_step_ratio": round(panda_tick_us / baseline_us, 3),
                         "loop_tick_cpu_us": round(panda_tick_cpu_us, 2),
-                        "loop_tick_cpu_total_us": round(panda_total_us, 2),
+                        "loop_total_us": round(panda_total_us, 2),
                         "tracking_rms_mm": round(pandas[0]["tracking_rms_mm"], 4)},
         "panda_vs_ideal_tick_ratio": round(panda_ratio, 3),
         "panda_vs_ideal_tick_ratio_cpu": round(panda_tick_cpu_us / tick_cpu_us, 3),
-        "plant_step_us": steps,
-        "joint_command_us": commands,
-        "tick_split_us": split,
-        "panda_tick_split_us": panda_split,
+        "plant_step_us": steps, "joint_command_us": commands,
+        "tick_split_us": split, "panda_tick_split_us": panda_split,
         "split_vs_sim_step_ratio": {key.removesuffix("_us"): round(value / baseline_us, 3)
                                     for key, value in split.items() if value is not None},
         "tracking_rms_mm": round(s["tracking_rms_mm"], 4),
         # 1-, 5- and 15-minute load averages when the bench started and ended.
         "load_average": {"start": [round(x, 2) for x in load_before],
                          "end": [round(x, 2) for x in os.getloadavg()]},
-        "cpu_count": os.cpu_count(),
-        "caveat": CAVEAT,
+        "cpu_count": os.cpu_count(), "caveat": CAVEAT,
         "targets": {"real_time_factor": TARGET_RTF, "ours_vs_pink": TARGET_VS_PINK,
                     "loop_tick_vs_sim_step": TARGET_TICK_VS_STEP,
                     "panda_vs_ideal_tick": TARGET_PANDA_VS_IDEAL},

@@ -12,7 +12,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable
 from contextlib import AbstractContextManager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +60,10 @@ class ExecutionResult:
         The time-scaled reference on the control grid (None if the run never started).
     out_dir : pathlib.Path or None
         The run folder, if one was written.
+    cpu_s : dict
+        The run's CPU time (s): ``"loop"`` (the loop's process), ``"reference_worker"`` (the
+        process that computed the chain shaper -> QP, 0 if none did; None if it could not be
+        read) and ``"total"`` (both: the summary's ``cpu_time_s``).
     """
 
     summary: dict
@@ -67,6 +71,7 @@ class ExecutionResult:
     plan: Plan
     reference: SampledPlan | None
     out_dir: Path | None = None
+    cpu_s: dict = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -185,15 +190,19 @@ def _run(plan: Plan, settings: ExecutorSettings, setup: RunSetup, recorder: RunR
                            interrupt, parts)
         fault = run_control_loop(loop)
         description = plant.description
-    # The chain's CPU time is the worker's when it ran in one: the loop's is its own process's.
+    # The run's CPU time is the loop's process's and, where the chain ran in a worker process,
+    # the worker's (the summary's cpu_time_s; the split in the result's cpu_s).
     reference = describe_reference(loop.chain)
-    worker_cpu = reference["worker_cpu_s"]
-    extra = {"wall_s": loop.wall_s, "cpu_s": loop.cpu_s,
-             "cpu_time_total_s": None if worker_cpu is None else loop.cpu_s + worker_cpu,
+    worker_cpu = reference.pop("worker_cpu_s")
+    cpu = {"loop": loop.cpu_s, "reference_worker": worker_cpu,
+           "total": loop.cpu_s + (worker_cpu or 0.0)}
+    extra = {"wall_s": loop.wall_s, "cpu_s": cpu["total"],
              "shaper_limited_ticks": shaper.n_limited, "shaper_junctions": shaper.n_junctions,
              "brake_fraction": loop.brake.fraction if fault is not None else None,
              "plant": description, "estimator": _describe(estimator), "reference": reference}
-    return _conclude(plan, settings, setup, recorder.log(), fault, extra, folder, parts)
+    result = _conclude(plan, settings, setup, recorder.log(), fault, extra, folder, parts)
+    result.cpu_s = cpu
+    return result
 
 
 def _describe(estimator) -> dict:

@@ -23,7 +23,8 @@ and pickle carries floats exactly, so runs are the batched and the per-tick chai
   far ahead it runs. :meth:`PipelinedReference.discard` (a stop, the run's end,
   ``ControlLoop.close``) kills and reaps it; so does the collection of an abandoned chain.
 - ``tick_us`` and ``qp_solve_us`` are measured in the worker, where the chain ran; the worker's
-  CPU time (from ``wait4``) is :attr:`PipelinedReference.worker_cpu_s`, not in the loop's.
+  CPU time (from ``wait4``) is :attr:`PipelinedReference.worker_cpu_s`, which the run's
+  ``cpu_time_s`` adds to the loop's (:class:`executor.execution.ExecutionResult` splits it).
 
 :func:`make_reference` chooses the loop's chain: pipelined where it is safe and pays off
 (:func:`worker_unavailable` says why not), else batched. Measured in docs/design.md ("Cost").
@@ -35,7 +36,6 @@ import contextlib
 import ctypes
 import fcntl
 import gc
-import multiprocessing
 import os
 import pickle
 import signal
@@ -83,6 +83,9 @@ def worker_unavailable(settings, n_ticks: int) -> str | None:
     """
     if not getattr(settings, "reference_worker", True):
         return "reference_worker is off"
+    # The plan decides before the process does: a short run reads the same wherever it ran.
+    if n_ticks < MIN_WORKER_TICKS:
+        return f"{n_ticks} ticks: the fork costs more than the worker saves"
     if not hasattr(os, "fork") or not sys.platform.startswith("linux"):
         return f"no fork with PR_SET_PDEATHSIG on {sys.platform}"
     if settings.gui:
@@ -94,11 +97,6 @@ def worker_unavailable(settings, n_ticks: int) -> str | None:
         return "inside a Ray process: forking is unsafe"
     if len(os.sched_getaffinity(0)) < 2:
         return "one CPU for this process: nothing would run in parallel"
-    if multiprocessing.parent_process() is not None:
-        # A pool's workers already fill the cores: a second process per run only adds work.
-        return "inside a process pool's worker: its siblings use the other cores"
-    if n_ticks < MIN_WORKER_TICKS:
-        return f"{n_ticks} ticks: the fork costs more than the worker saves"
     return None
 
 
@@ -118,11 +116,12 @@ def make_reference(setup: RunSetup, shaper, controller, n_ticks: int, settings,
 
 def describe_reference(chain: ReferenceChain) -> dict:
     """The summary's ``reference``: which chain ran, its batch, the worker's CPU time (s)."""
-    kind = ("pipelined" if isinstance(chain, PipelinedReference) else
+    reason = getattr(chain, "worker_unavailable", None)
+    kind = ("pipelined" if isinstance(chain, PipelinedReference) and reason is None else
             "batched" if isinstance(chain, BatchedReference) else "per_tick")
     return {"kind": kind, "batch_ticks": getattr(chain, "batch", 1),
             "worker_cpu_s": getattr(chain, "worker_cpu_s", 0.0),
-            "worker_unavailable": getattr(chain, "worker_unavailable", None)}
+            "worker_unavailable": reason}
 
 
 class PipelinedReference(BatchedReference):
@@ -146,6 +145,8 @@ class PipelinedReference(BatchedReference):
                  batch: int = BATCH_TICKS) -> None:
         self._worker: _Worker | None = None
         self._discarded = False
+        #: Why the chain runs in this process after all (a failed fork), or None.
+        self.worker_unavailable: str | None = None
         self.worker_cpu_s: float | None = 0.0
         super().__init__(setup, shaper, controller, n_ticks, batch)
 
@@ -185,8 +186,14 @@ class PipelinedReference(BatchedReference):
         """
         if self._discarded:
             raise ValueError("the chain was discarded: reset() before handing out ticks")
-        if self._worker is None:
-            self._worker = _Worker(self, i0)
+        if self.worker_unavailable is None and self._worker is None:
+            try:
+                self._worker = _Worker(self, i0)
+            except OSError as exc:  # no fork (EAGAIN, ENOMEM): the chain stays here
+                self.worker_unavailable = f"fork failed: {exc}"
+        if self.worker_unavailable is not None:
+            BatchedReference._compute(self, i0)
+            return
         start, rows = self._worker.receive(i0)
         if start != i0:
             raise ReferenceWorkerError(f"the reference worker sent tick {start}, the loop "
@@ -240,17 +247,21 @@ class _Worker:
         read_fd, write_fd = os.pipe()
         with contextlib.suppress(OSError):  # ~20 batches of ~11 kB: the worker's lead
             fcntl.fcntl(write_fd, _F_SETPIPE_SZ, PIPE_BYTES)
-        # Blocked across the fork: the child ignores both before any can reach it.
+        # Blocked across the fork: the child ignores both before any can reach it, and a
+        # KeyboardInterrupt here comes after the worker is known to its finalizer.
         mask = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+        pid = -1
         try:
             pid = os.fork()
             if pid == 0:  # the worker: never returns
                 _child(chain, i0, write_fd, parent, libc)
+            self.pid, self.conn = pid, Connection(read_fd, writable=False)
+            self._finalizer = weakref.finalize(chain, _kill, pid, parent, True)
         finally:
-            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
             os.close(write_fd)
-        self.pid, self.conn = pid, Connection(read_fd, writable=False)
-        self._finalizer = weakref.finalize(chain, _kill, pid, parent, True)
+            if pid < 0:
+                os.close(read_fd)
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
     def receive(self, i0: int) -> tuple:
         """The next batch ``(first tick, rows)``, waiting while the worker lives."""

@@ -294,8 +294,9 @@ def summarize(plan: Plan, settings: ExecutorSettings, setup: RunSetup | None, lo
         "sim_time_s": n * dt,
         "wall_time_s": wall,
         "real_time_factor": n * dt / wall if wall > 0 else None,
-        # CPU time is immune to other processes preempting this one on a shared machine. The
-        # loop's process only: cpu_time_total_s adds the reference worker's (a second core).
+        # CPU time is immune to other processes preempting this one on a shared machine; with
+        # the chain in a worker process, the worker's is in it too (the work done, not the
+        # loop's share).
         "cpu_time_s": cpu,
         "real_time_factor_cpu": n * dt / cpu if cpu > 0 else None,
         **extra,

@@ -134,8 +134,7 @@ def test_no_reference_worker_runs_the_chain_in_the_loops_process(tmp_path, capsy
         kinds[flag] = summary["reference"]
     assert kinds[()]["kind"] == "pipelined" and kinds[()]["worker_unavailable"] is None
     assert kinds[("--no-reference-worker",)] == {
-        "kind": "batched", "batch_ticks": 64, "worker_cpu_s": 0.0,
-        "worker_unavailable": "reference_worker is off"}
+        "kind": "batched", "batch_ticks": 64, "worker_unavailable": "reference_worker is off"}
 
 
 def test_subcommands_from_outside_get_the_same_contract(capsys, tmp_path):

@@ -33,8 +33,7 @@ from tests.process_helpers import worker_processes
 
 TIMING = ("tick_us", "qp_solve_us")
 # What a run reports of its time; everything else of the summary must be equal.
-TIMING_KEYS = ("wall_time_s", "cpu_time_s", "cpu_time_total_s", "real_time_factor",
-               "real_time_factor_cpu",
+TIMING_KEYS = ("wall_time_s", "cpu_time_s", "real_time_factor", "real_time_factor_cpu",
                "tick_us_median", "tick_us_p99", "qp_solve_us_median", "wall_s", "cpu_s")
 _STEP = PandaSim.step  # the simulator's own, wrapped once per run
 
@@ -254,10 +253,9 @@ def _run(monkeypatch, batch, plan, settings, robot, controller=FusedDiffIKContro
     result = execute(plan, settings, robot=robot)
     kind = "pipelined" if worker and batch else "batched" if batch else "per_tick"
     assert result.summary["reference"]["kind"] == kind
-    if kind == "pipelined":  # the chain's CPU time is the worker's, not the loop's
-        assert result.summary["reference"]["worker_cpu_s"] > 0
-        assert result.summary["cpu_time_total_s"] == pytest.approx(
-            result.summary["cpu_time_s"] + result.summary["reference"]["worker_cpu_s"])
+    cpu = result.cpu_s  # the chain's CPU time is the worker's, where it ran in one
+    assert (cpu["reference_worker"] > 0) == (kind == "pipelined")
+    assert cpu["total"] == result.summary["cpu_time_s"] == cpu["loop"] + cpu["reference_worker"]
     assert worker_processes() == []  # killed and reaped, whatever ended the run
     return result, made[0]
 

@@ -255,6 +255,8 @@ def test_the_worker_is_used_only_where_forking_is_safe_and_pays_off(monkeypatch,
     thread.start()
     try:
         assert worker_unavailable(FAST, 5000) == "1 other threads alive: forking is unsafe"
+        # A short run reads the same wherever it ran (a summary is compared across backends).
+        assert worker_unavailable(FAST, 10).startswith("10 ticks")
     finally:
         done.set()
         thread.join()
@@ -266,16 +268,6 @@ def test_the_worker_is_used_only_where_forking_is_safe_and_pays_off(monkeypatch,
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
     assert worker_unavailable(FAST, 5000).startswith("one CPU for this process")
     monkeypatch.undo()
-    # In a loky worker, as scenarios.batch runs executions (in a process of its own: the pool
-    # leaves helper processes behind).
-    code = ("from joblib.externals.loky import ProcessPoolExecutor\n"
-            "from executor.reference_pipelined import worker_unavailable\n"
-            "from tests.executor_helpers import FAST\n"
-            "with ProcessPoolExecutor(max_workers=1) as pool:\n"
-            "    print(pool.submit(worker_unavailable, FAST, 5000).result())\n")
-    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True,
-                         text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert "inside a process pool's worker" in out.stdout, out.stderr
     monkeypatch.setattr(sys, "platform", "darwin")
     assert worker_unavailable(FAST, 5000) == "no fork with PR_SET_PDEATHSIG on darwin"
     monkeypatch.undo()
@@ -348,3 +340,21 @@ def test_sigint_to_the_process_group_brakes_the_run_and_ends_the_worker():
                       "braked": True}
     assert report["speed"] < 1e-3
     assert _gone(proc.pid, 1.0), group_processes(proc.pid)
+
+
+def test_a_failed_fork_runs_the_batched_chain_here_and_says_so(monkeypatch, robot):
+    def no_fork():
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    plan = circle_plan(frequency_hz=0.5, turns=1.0, ease_s=0.25)
+    plain = execute(plan, dataclasses.replace(FAST, reference_worker=False), robot=robot)
+    monkeypatch.setattr(os, "fork", no_fork)
+    result = execute(plan, FAST, robot=robot)
+    reference = result.summary["reference"]
+    assert reference["kind"] == "batched" and result.cpu_s["reference_worker"] == 0.0
+    assert reference["worker_unavailable"].startswith("fork failed: [Errno 11]")
+    for name, array in plain.log.arrays.items():
+        if name not in ("tick_us", "qp_solve_us"):
+            assert np.array_equal(result.log.arrays[name], array, equal_nan=True), name
+    assert result.summary["tracking_rms_mm"] == plain.summary["tracking_rms_mm"]
+    assert worker_processes() == []
