@@ -116,8 +116,15 @@ def test_executed_rows_do_not_depend_on_the_number_of_jobs():
     settings = ExecutorSettings(plots=False, measurement_noise_std=1e-6)
     one, two = (executed_table(planned, 2, 0, jobs, "joblib", settings, progress=False)
                 for jobs in (1, 2))
+    # Which chain shaper -> QP ran (``reference``) depends on the process (one job runs in this
+    # one, beside the progress bar's thread), not the results, which are the same bit for bit.
+    def results(summaries):
+        return [{k: v for k, v in without_timing(s).items() if k != "reference"}
+                for s in summaries]
+
     for lab in planned:
-        assert [without_timing(s) for s in one[lab]] == [without_timing(s) for s in two[lab]]
+        assert results(one[lab]) == results(two[lab])
+        assert {s["reference"]["kind"] for s in one[lab] + two[lab]} <= {"batched", "pipelined"}
     # Each plan has its own seed: the noise differs between rollouts.
     seeds = [s["seed"] for runs in one.values() for s in runs]
     assert len(set(seeds)) == len(seeds)
