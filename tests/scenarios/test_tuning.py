@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import optuna
 import pytest
+import sqlalchemy.exc
 from PIL import Image
 
 from controllers.panda import PandaModel
@@ -315,7 +316,8 @@ def _running_trials(db: Path) -> list[int]:
         return []
     try:
         study = optuna.load_study(study_name="controller", storage=f"sqlite:///{db}")
-    except (KeyError, optuna.exceptions.StorageInternalError):  # not created yet
+    except (KeyError, optuna.exceptions.StorageInternalError,
+            sqlalchemy.exc.OperationalError):  # not created yet, or its tables being created
         return []
     return [t.number for t in study.get_trials(states=(optuna.trial.TrialState.RUNNING,))]
 
