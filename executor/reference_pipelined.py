@@ -90,14 +90,20 @@ def worker_unavailable(settings, n_ticks: int) -> str | None:
         return f"no fork with PR_SET_PDEATHSIG on {sys.platform}"
     if settings.gui:
         return "a GUI run is paced to real time: nothing to gain"
-    if threading.active_count() > 1:
-        return f"{threading.active_count() - 1} other threads alive: forking is unsafe"
+    others = _other_threads()
+    if others:
+        return f"{others} other threads alive: forking is unsafe"
     ray = sys.modules.get("ray")
     if ray is not None and getattr(ray, "is_initialized", lambda: False)():
         return "inside a Ray process: forking is unsafe"
     if len(os.sched_getaffinity(0)) < 2:
         return "one CPU for this process: nothing would run in parallel"
     return None
+
+
+def _other_threads() -> int:
+    """Python threads alive besides this one (a fork copies none, but their held locks)."""
+    return threading.active_count() - 1
 
 
 def make_reference(setup: RunSetup, shaper, controller, n_ticks: int, settings,

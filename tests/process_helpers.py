@@ -33,3 +33,11 @@ def group_processes(pgrp: int, alive_only: bool = True) -> list[tuple[int, str]]
     ``alive_only``: an orphan's zombie waits on an init that may not reap)."""
     return [(pid, state) for pid, state, _, group in _stats()
             if group == pgrp and not (alive_only and state in "ZX")]
+
+
+def without_other_threads(monkeypatch) -> None:
+    """Let the reference worker fork although earlier tests of this process left threads
+    behind (a progress bar's monitor, idle): for tests of the worker, not of that check."""
+    import executor.reference_pipelined as reference_pipelined
+
+    monkeypatch.setattr(reference_pipelined, "_other_threads", lambda: 0)

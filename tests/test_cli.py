@@ -17,6 +17,7 @@ from executor import cli
 from executor.errors import PlanError
 from executor.runfolder import staging_path
 from tests.executor_helpers import CIRCLE, ROOT, STOP_RATIOS, tiny_plan
+from tests.process_helpers import without_other_threads
 
 
 def run_main(argv, capsys, extra=()):
@@ -117,8 +118,10 @@ def test_track_writes_a_run_folder(tmp_path, capsys):
     assert code == cli.EXIT_FAULT == 1 and "status: ok" not in text
 
 
-def test_no_reference_worker_runs_the_chain_in_the_loops_process(tmp_path, capsys):
+def test_no_reference_worker_runs_the_chain_in_the_loops_process(tmp_path, capsys,
+                                                                monkeypatch):
     """The flag reaches the settings and the summary says which chain ran."""
+    without_other_threads(monkeypatch)
     plan_path = tmp_path / "circle.csv"
     from executor.plan import circle_plan
 

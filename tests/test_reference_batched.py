@@ -29,7 +29,7 @@ from executor.shaping import CartesianShaper
 from executor.shaping_batched import BatchedShaper
 from executor.sim import PandaSim
 from tests.executor_helpers import CIRCLE, FAST, TABLE, descent_plan, two_metre_plan
-from tests.process_helpers import worker_processes
+from tests.process_helpers import without_other_threads, worker_processes
 
 TIMING = ("tick_us", "qp_solve_us")
 # What a run reports of its time; everything else of the summary must be equal.
@@ -234,6 +234,7 @@ def _run(monkeypatch, batch, plan, settings, robot, controller=FusedDiffIKContro
     made = []
     settings = dataclasses.replace(settings, reference_worker=worker)
     monkeypatch.setattr(reference_pipelined, "MIN_WORKER_TICKS", 0)
+    without_other_threads(monkeypatch)
 
     class Recorded(controller):
         def __init__(self, *args, **kwargs):

@@ -42,7 +42,7 @@ from executor.runlog import STOP
 from executor.shaping import CartesianShaper
 from executor.sim import PandaSim
 from tests.executor_helpers import FAST, ROOT
-from tests.process_helpers import group_processes, worker_processes
+from tests.process_helpers import group_processes, without_other_threads, worker_processes
 
 FAIL_AT = 150  # the controller's call that raises: tick 149, inside the third batch of 64
 _STEP = PandaSim.step
@@ -193,6 +193,7 @@ def test_a_dead_or_silent_worker_is_a_braked_fault_at_the_tick_it_did_not_send(
     """SIGKILL inside the worker, or a worker that stops sending (sleeps): the run stops with
     ``simulation_error`` at the first tick of the batch never sent, is braked, and its log
     up to there is the batched run's."""
+    without_other_threads(monkeypatch)
     if how == "killed":
         action = lambda: os.kill(os.getpid(), signal.SIGKILL)  # noqa: E731
     else:
@@ -221,6 +222,7 @@ def test_an_exception_in_the_loop_leaves_no_worker_and_the_run_folder_free(
         monkeypatch, robot, tmp_path):
     """During a run the worker holds nothing of the run folder (its lock); a run that raises
     leaves no process and the folder can be opened again at once."""
+    without_other_threads(monkeypatch)
     seen = []
 
     def stepping(self, torques):
@@ -244,33 +246,38 @@ def test_an_exception_in_the_loop_leaves_no_worker_and_the_run_folder_free(
 
 
 def test_the_worker_is_used_only_where_forking_is_safe_and_pays_off(monkeypatch, robot):
+    threads_before = threading.active_count()  # earlier tests may have left some
+    without_other_threads(monkeypatch)
     assert worker_unavailable(FAST, 5000) is None
     assert worker_unavailable(FAST, 10) == "10 ticks: the fork costs more than the worker saves"
     off = dataclasses.replace(FAST, reference_worker=False)
     assert worker_unavailable(off, 5000) == "reference_worker is off"
     gui = dataclasses.replace(FAST, gui=True)
     assert "GUI" in worker_unavailable(gui, 5000)
+    monkeypatch.undo()
     done = threading.Event()
     thread = threading.Thread(target=done.wait)
     thread.start()
     try:
-        assert worker_unavailable(FAST, 5000) == "1 other threads alive: forking is unsafe"
+        assert worker_unavailable(FAST, 5000) == (f"{threads_before} other threads alive: "
+                                                  "forking is unsafe")
         # A short run reads the same wherever it ran (a summary is compared across backends).
         assert worker_unavailable(FAST, 10).startswith("10 ticks")
     finally:
         done.set()
         thread.join()
+    without_other_threads(monkeypatch)
     ray = type(sys)("ray")
     ray.is_initialized = lambda: True
-    monkeypatch.setitem(sys.modules, "ray", ray)
-    assert worker_unavailable(FAST, 5000) == "inside a Ray process: forking is unsafe"
-    monkeypatch.delitem(sys.modules, "ray")
-    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0})
-    assert worker_unavailable(FAST, 5000).startswith("one CPU for this process")
-    monkeypatch.undo()
-    monkeypatch.setattr(sys, "platform", "darwin")
-    assert worker_unavailable(FAST, 5000) == "no fork with PR_SET_PDEATHSIG on darwin"
-    monkeypatch.undo()
+    with monkeypatch.context() as patch:
+        patch.setitem(sys.modules, "ray", ray)
+        assert worker_unavailable(FAST, 5000) == "inside a Ray process: forking is unsafe"
+    with monkeypatch.context() as patch:
+        patch.setattr(os, "sched_getaffinity", lambda pid: {0})
+        assert worker_unavailable(FAST, 5000).startswith("one CPU for this process")
+    with monkeypatch.context() as patch:
+        patch.setattr(sys, "platform", "darwin")
+        assert worker_unavailable(FAST, 5000) == "no fork with PR_SET_PDEATHSIG on darwin"
     parts = _chain(robot, lambda *args: args)[:3]
     n_run = parts[0].n_settle + parts[0].reference.n_steps
     assert n_run < reference_pipelined.MIN_WORKER_TICKS
@@ -348,6 +355,7 @@ def test_a_failed_fork_runs_the_batched_chain_here_and_says_so(monkeypatch, robo
 
     plan = circle_plan(frequency_hz=0.5, turns=1.0, ease_s=0.25)
     plain = execute(plan, dataclasses.replace(FAST, reference_worker=False), robot=robot)
+    without_other_threads(monkeypatch)
     monkeypatch.setattr(os, "fork", no_fork)
     result = execute(plan, FAST, robot=robot)
     reference = result.summary["reference"]
