@@ -27,7 +27,7 @@ wall-clock figures with their CPU-time twins (``*_cpu``), which preemption does 
 - the chain shaper -> QP in a worker process (``reference: "pipelined"``,
   :class:`~executor.reference_pipelined.PipelinedReference`): ``loop_tick_us``, ``*_cpu_us``
   are the loop process's, without it; the worker's CPU per tick and both together
-  (``loop_total_us``) are the work done: the parallel saving is not less work;
+  (``loop_tick_cpu_total_us``) are the work done: the parallel saving is not less work;
 - the split of our tick, on each plant, from one more run (the chain in the loop's process:
   timers count in their process) whose plant, controller, shaper and joint control are wrapped
   in timers: plant (step and readout), QP (:meth:`~controllers.FusedDiffIKController.command`),
@@ -93,7 +93,7 @@ CAVEAT = ("Shared machine: absolute times grow with its load (see load_average);
           "the bare simulator step and to the pink loop of the same run are the comparable "
           "numbers. The 12x target is meant for a quiet machine. Reference 'pipelined': the "
           "chain shaper -> QP runs on a second core, left out of loop_tick_us and "
-          "loop_tick_cpu_us; loop_total_us (loop + worker) is the work done.")
+          "loop_tick_cpu_us; loop_tick_cpu_total_us (loop + worker) is the work done.")
 
 
 def bare_sim_step_us(robot: PandaModel, n_steps: int = 3000) -> float:
@@ -354,7 +354,7 @@ def _main(args: argparse.Namespace) -> dict:
         "loop_tick_cpu_us": round(tick_cpu_us, 2),
         "loop_tick_cpu_vs_sim_step_ratio": round(tick_cpu_us / baseline_us, 3),
         "reference_worker_cpu_us_per_tick": round(worker_cpu_us, 2),
-        "loop_total_us": round(total_us, 2),
+        "loop_tick_cpu_total_us": round(total_us, 2),
         "loop_tick_cpu_total_vs_sim_step_ratio": round(total_us / baseline_us, 3),
         "pink_loop": {"real_time_factor": round(pink_rtf, 3),
                       "loop_tick_us": round(pink_tick_us, 2),
@@ -370,7 +370,7 @@ def _main(args: argparse.Namespace) -> dict:
                         "loop_tick_us": round(panda_tick_us, 2),
                         "tick_vs_sim_step_ratio": round(panda_tick_us / baseline_us, 3),
                         "loop_tick_cpu_us": round(panda_tick_cpu_us, 2),
-                        "loop_total_us": round(panda_total_us, 2),
+                        "loop_tick_cpu_total_us": round(panda_total_us, 2),
                         "tracking_rms_mm": round(pandas[0]["tracking_rms_mm"], 4)},
         "panda_vs_ideal_tick_ratio": round(panda_ratio, 3),
         "panda_vs_ideal_tick_ratio_cpu": round(panda_tick_cpu_us / tick_cpu_us, 3),
