@@ -51,7 +51,8 @@ from executor.prepare import RunSetup
 from executor.reference_batched import _ERROR, BATCH_TICKS, BatchedReference, ReferenceChain
 
 #: A run shorter than this (settle and plan ticks) computes its chain in the loop's process:
-#: forking costs about 2-5 ms; the worker saves ~30 µs a tick (docs/design.md, "Cost").
+#: the fork costs the loop 2.4-3.7 ms, then copy-on-write faults; with a free core the worker
+#: saves ~40 µs a tick, with none it costs (docs/design.md, "Cost").
 MIN_WORKER_TICKS = 1000
 #: The loop waits for a batch in polls of this long (s), checking the worker's liveness ...
 POLL_S = 0.25
