@@ -22,10 +22,20 @@ def _stats() -> list[tuple[int, str, int, int]]:
     return out
 
 
-def worker_processes(parent: int | None = None) -> list[tuple[int, str]]:
-    """``(pid, state)`` of every child of ``parent`` (this process), zombies included."""
-    parent = os.getpid() if parent is None else parent
-    return [(pid, state) for pid, state, ppid, _ in _stats() if ppid == parent]
+def _cmdline(pid: int | str) -> bytes | None:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return None
+
+
+def worker_processes() -> list[tuple[int, str]]:
+    """``(pid, state)`` of every child of this process that is a fork of it (its command line,
+    not exec'd: not a process pool's worker an earlier test left running), and every zombie
+    child (whose command line is gone)."""
+    me, own = os.getpid(), _cmdline("self")
+    return [(pid, state) for pid, state, ppid, _ in _stats()
+            if ppid == me and (state == "Z" or _cmdline(pid) == own)]
 
 
 def group_processes(pgrp: int, alive_only: bool = True) -> list[tuple[int, str]]:
