@@ -36,6 +36,7 @@ import contextlib
 import ctypes
 import fcntl
 import gc
+import multiprocessing
 import os
 import pickle
 import signal
@@ -97,6 +98,9 @@ def worker_unavailable(settings, n_ticks: int) -> str | None:
     ray = sys.modules.get("ray")
     if ray is not None and getattr(ray, "is_initialized", lambda: False)():
         return "inside a Ray process: forking is unsafe"
+    if multiprocessing.parent_process() is not None:
+        # A pool's workers already fill the cores: a second process per run only adds work.
+        return "inside a process pool's worker: its siblings use the other cores"
     if len(os.sched_getaffinity(0)) < 2:
         return "one CPU for this process: nothing would run in parallel"
     return None

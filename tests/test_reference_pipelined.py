@@ -7,9 +7,11 @@ tests/test_reference_batched.py (every test there runs the three chains).
 
 from __future__ import annotations
 
+import concurrent.futures
 import dataclasses
 import gc
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -278,6 +280,12 @@ def test_the_worker_is_used_only_where_forking_is_safe_and_pays_off(monkeypatch,
     with monkeypatch.context() as patch:
         patch.setattr(sys, "platform", "darwin")
         assert worker_unavailable(FAST, 5000) == "no fork with PR_SET_PDEATHSIG on darwin"
+    # In a process pool's worker (a scenario batch, the reliability suite) its siblings fill
+    # the cores already.
+    with concurrent.futures.ProcessPoolExecutor(
+            1, mp_context=multiprocessing.get_context("fork")) as pool:
+        assert pool.submit(worker_unavailable, FAST, 5000).result(timeout=60) == (
+            "inside a process pool's worker: its siblings use the other cores")
     parts = _chain(robot, lambda *args: args)[:3]
     n_run = parts[0].n_settle + parts[0].reference.n_steps
     assert n_run < reference_pipelined.MIN_WORKER_TICKS

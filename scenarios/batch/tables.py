@@ -13,8 +13,10 @@ from pathlib import Path
 import pandas as pd
 
 # Summary entries measured on the wall clock or the process clock: they vary from run to run.
+# "reference" says where the chain shaper -> QP ran (in a worker process or the loop's; its
+# CPU time): a property of the process, not of the run, whose results are the same bit for bit.
 TIMING_KEYS = ("tick_us_median", "tick_us_p99", "qp_solve_us_median", "wall_time_s",
-               "real_time_factor", "cpu_time_s", "real_time_factor_cpu")
+               "real_time_factor", "cpu_time_s", "real_time_factor_cpu", "reference")
 
 
 def without_timing(summary: dict) -> dict:
