@@ -6,11 +6,13 @@ non-dominated filter and the told objectives against a direct execution of the s
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -19,7 +21,6 @@ from pathlib import Path
 import numpy as np
 import optuna
 import pytest
-import sqlalchemy.exc
 from PIL import Image
 
 from controllers.panda import PandaModel
@@ -312,14 +313,18 @@ def test_sigint_fails_the_running_trial_writes_the_report_and_exits_1(tmp_path):
 
 
 def _running_trials(db: Path) -> list[int]:
+    """The running trials' numbers, read from the study's database opened read-only: loading
+    the study would write to it (optuna stamps its schema version), which raced with the
+    process creating it (a unique-constraint error, seen in a full-suite run)."""
     if not db.exists():
         return []
     try:
-        study = optuna.load_study(study_name="controller", storage=f"sqlite:///{db}")
-    except (KeyError, optuna.exceptions.StorageInternalError,
-            sqlalchemy.exc.OperationalError):  # not created yet, or its tables being created
+        with contextlib.closing(sqlite3.connect(f"file:{db}?mode=ro", uri=True,
+                                                timeout=1.0)) as con:
+            rows = con.execute("SELECT number FROM trials WHERE state = 'RUNNING'").fetchall()
+    except sqlite3.Error:  # not created yet, or its tables being created
         return []
-    return [t.number for t in study.get_trials(states=(optuna.trial.TrialState.RUNNING,))]
+    return [number for (number,) in rows]
 
 
 def test_sigint_between_ask_and_execution_still_fails_the_trial_and_keeps_the_study(
