@@ -60,17 +60,10 @@ def _chain(robot, cls, controller_cls=FusedDiffIKController, settings=FAST, n_ti
 
 
 def _raising(make):
-    """A fused controller whose call number FAIL_AT raises ``make()``; it never returns."""
-    class Raising(FusedDiffIKController):
-        calls = 0
-
-        def command(self, *args, **kwargs):
-            self.calls += 1
-            if self.calls == FAIL_AT:
-                raise make()
-            return super().command(*args, **kwargs)
-
-    return Raising
+    """A fused controller whose call number FAIL_AT raises ``make()`` (:func:`_at_call`)."""
+    def action():
+        raise make()
+    return _at_call(action)
 
 
 def _raised(chain, fail, start=0):
@@ -175,9 +168,10 @@ def test_a_chain_never_asked_forks_nothing_and_an_abandoned_one_is_reaped(robot)
     assert worker_processes() == []
 
 
-def _dying(action):
-    """A fused controller whose call FAIL_AT does ``action()`` in the worker."""
-    class Dying(FusedDiffIKController):
+def _at_call(action):
+    """A fused controller whose call number FAIL_AT does ``action()`` first (in the worker,
+    where the chain runs)."""
+    class AtCall(FusedDiffIKController):
         calls = 0
 
         def command(self, *args, **kwargs):
@@ -186,7 +180,7 @@ def _dying(action):
                 action()
             return super().command(*args, **kwargs)
 
-    return Dying
+    return AtCall
 
 
 @pytest.mark.parametrize("how", ["killed", "silent"])
@@ -202,7 +196,7 @@ def test_a_dead_or_silent_worker_is_a_braked_fault_at_the_tick_it_did_not_send(
         action = lambda: time.sleep(3600)  # noqa: E731
         monkeypatch.setattr(reference_pipelined, "POLL_S", 0.05)
         monkeypatch.setattr(reference_pipelined, "STALL_POLLS", 6)
-    monkeypatch.setattr(execution_module, "FusedDiffIKController", _dying(action))
+    monkeypatch.setattr(execution_module, "FusedDiffIKController", _at_call(action))
     plan = circle_plan(frequency_hz=0.5, turns=1.0, ease_s=0.25)
     result = execute(plan, FAST, robot=robot)
     assert worker_processes() == []
