@@ -14,9 +14,12 @@ the acceleration, jerk and velocity boxes (docs/design.md, "Executor: brake"):
 - noise-free, at any fraction: so that the acceleration the arm is predicted to do, from the
   deficit it met in the step just measured, stays within the braking box and the jerk box
   (:meth:`BrakingBoxes._within_predicted_box`);
-- under noise, at any fraction: so that the change of the sent acceleration ``u + z`` stays
-  within the jerk box less what the friction may change by between the two steps
-  (:meth:`BrakingBoxes._within_friction_reserve`, :mod:`executor.friction_reserve`).
+- at any fraction: so that the change of the sent acceleration ``u + z`` stays within the jerk
+  box less what the friction may change by between the two steps (under noise over the
+  filter's velocity band; noise-free, after the prediction, at the known velocity;
+  :meth:`BrakingBoxes._within_friction_reserve`, :mod:`executor.friction_reserve`); where a
+  narrowed box and that interval do not meet, the command moves toward the box at the jerk
+  limit.
 
 While tracking under noise (settling, finishing), the last cut, with the friction feedforward's
 change counted, behind a cheap test that decides where it can cut at all

@@ -22,10 +22,8 @@ torque limits alone); the torque is clipped to ``tau_max`` all the same before i
 With a ``friction`` model (the realistic plant, docs/design.md, "Executor: gains for the
 realistic plant") its torque at the reference velocity a period ahead, ``tau_f(dq_next)``, is
 added as feedforward: the torque acts one period after it is computed, when the reference
-velocity is ``dq_next``. While braking it is held at its last value: following the brake's
-falling velocity, its change (``M^-1 (tau_ff,k - tau_ff,k-1)`` in the arm's acceleration) would
-come on top of the jerk box the braking cuts keep (docs/design.md, "Friction feedforward while
-braking").
+velocity is ``dq_next``; while braking it is held at its last value (docs/design.md, "Friction
+feedforward while braking").
 
 With an ``observer`` (:class:`executor.disturbance.AccelerationObserver`, the realistic plant)
 the torque is ``tau = RNEA(q, dq, u + z)``: ``z`` (rad/s^2) is the estimate of the acceleration
@@ -48,9 +46,8 @@ through the coupled inertia, beyond the jerk limits).
 
 These are the limits of the real interface (libfranka rejects commands beyond them): with the
 simulator's dynamics equal to the model's, the executed acceleration is ``u`` up to the
-difference between the estimate and the true state, so what the arm does stays within the
-acceleration, jerk and torque limits by construction, whatever the reference or the feedback
-ask for. A tick at which ``u != u*`` is counted (``command_limited`` in the log).
+estimate's error, within the acceleration, jerk and torque limits whatever the reference or the
+feedback ask for. A tick at which ``u != u*`` is counted (``command_limited`` in the log).
 """
 
 from __future__ import annotations
@@ -170,13 +167,12 @@ class JointTorqueControl(BrakingBoxes):
         # brake bounds the acceleration it predicts the arm to do (_within_predicted_box).
         self._predicting = observer is not None and acceleration_margin == 0.0 \
             and jerk_margin == 0.0
-        #: Under noise, the friction's change the braking jerk box reserves
-        #: (:meth:`_within_friction_reserve`); made at the first :meth:`braking` from the
-        #: observer's deficit filter if None. Noise-free (or without an observer): unused.
+        #: Under noise, the friction's change the braking jerk box reserves (from the observer's
+        #: deficit filter, at the first :meth:`braking`; :meth:`_within_friction_reserve`).
         self.friction_reserve: FrictionReserve | None = None
-        #: Under noise, the same reserve on the tracking ticks (:meth:`_within_tracking_reserve`);
-        #: made by :meth:`reset` once the observer reads the deficit filter, else None.
+        #: Under noise, the same reserve on tracking ticks (made by :meth:`reset`), else None.
         self._tracking: TrackingReserve | None = None
+        #: Noise-free, the reserve without a velocity band (at the first braking), else None.
         self._exact_reserve: FrictionReserve | None = None
         self.reset()
 
@@ -188,18 +184,18 @@ class JointTorqueControl(BrakingBoxes):
         tracks it and half to the observer's residual ``z - w``, which passes outside the clip
         and grows while braking (the friction changes with the falling velocity faster than the
         observer follows; docs/design.md, "Executor: gains for the realistic plant"). With an
-        observer, the box is narrowed by the observer's ``|z|`` on both
-        sides on every tick, not below :data:`executor.brake.BRAKE_FLOOR` of the limits
+        observer, the box is narrowed by its ``|z|`` on both sides on every tick, not below
+        :data:`executor.brake.BRAKE_FLOOR` of the limits
         (:meth:`_within_sent_box`), so that what is sent, ``u + z``, stays within the box while
         ``|z|`` leaves room above the floor; a stop planned at the full limits (``fraction``
         1: a position limit is near) keeps the box. With an observer and no noise (both
         margins 0), the box and the jerk box then also bound the acceleration the arm is
         predicted to do, from the deficit it met in the step just measured
         (:meth:`_within_predicted_box`), at any ``fraction`` (docs/design.md, "Executor:
-        brake"). With an observer under noise (it reads the deficit filter), the change of the
-        sent acceleration is kept within the jerk box less the friction's possible change
-        (:meth:`_within_friction_reserve`), at any ``fraction``. The friction feedforward is
-        held at the last one sent. Undone by :meth:`reset`.
+        brake"). With an observer, the change of the sent acceleration is kept within the jerk
+        box less the friction's possible change (:meth:`_within_friction_reserve`: under noise
+        over the filter's velocity band, noise-free at the known velocity), at any ``fraction``.
+        The friction feedforward is held at the last one sent. Undone by :meth:`reset`.
         """
         # Until a braking box sets them (not the tracking reserve's).
         self._brake_bounds = self._tracking_box = None
@@ -215,9 +211,8 @@ class JointTorqueControl(BrakingBoxes):
             self._sent_box = self.a_max
             self._floor = np.minimum(a_box, BRAKE_FLOOR * self._limits_a).tolist()
             self._narrowing, self._deficit = fraction < 1.0, None
-        # The friction feedforward is held at its last value while braking: its change, known
-        # before it is sent, would add M^-1 (tau_ff,k - tau_ff,k-1) to the arm's jerk, which
-        # none of the boxes above count (docs/design.md, "Friction feedforward while braking").
+        # Held: following the brake's falling velocity, its change M^-1 dtau_ff would come on
+        # top of the jerk box the cuts above keep (docs/design.md).
         self._ff_held = None if self._ff_last is None else np.array(self._ff_last, dtype=float)
         if self._predicting and self._exact_reserve is None:
             self._exact_reserve = FrictionReserve(GazFriction(), 0.0, 0.0, self.dt)
