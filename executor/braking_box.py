@@ -66,7 +66,7 @@ class BrakingBoxes:
             cut = self._within_deficit_reserve(u, q, dq, lo, hi) or cut
         if self._predicting:
             w_now = self.observer.measured_deficit(dq)
-            cut = self._within_predicted_box(u, dq, lo, hi) or cut
+            cut = self._within_predicted_box(u, w_now, lo, hi) or cut
             if w_now is not None and self._exact_reserve is not None:
                 cut = self._within_friction_reserve(u, q, dq, lo, hi, w_now,
                                                     self._exact_reserve) or cut
@@ -260,8 +260,8 @@ class BrakingBoxes:
                 u[j], cut = -top, True
         return cut
 
-    def _within_predicted_box(self, u: list[float], dq: Sequence[float], lo: list[float],
-                              hi: list[float]) -> bool:
+    def _within_predicted_box(self, u: list[float], w_now: list[float] | None,
+                              lo: list[float], hi: list[float]) -> bool:
         """While braking, noise-free: cut ``u`` (in place) so that the acceleration the arm is
         predicted to do with it, ``p = u + z_k - w^``, stays within the braking box and moves
         by at most the jerk box from the previous prediction.
@@ -269,10 +269,11 @@ class BrakingBoxes:
         ``w^`` is the deficit the arm met in the step just measured (what the observer reads,
         ``c_{k-2} - (dq_k - dq_{k-1}) / dt``, exact without noise), extrapolated linearly over
         the two steps until the command acts; ``z_k`` the observer's estimate it will send
-        (its low-pass step, computed the same way). Whether any was cut; the bounds on ``u``
-        are also intersected into ``lo``, ``hi`` (replacing them where they would not meet)."""
+        (its low-pass step, computed the same way). ``w_now`` is that reading (rad/s^2; the
+        observer's ``measured_deficit``, None before it has one: nothing is cut). Whether any
+        was cut; the bounds on ``u`` are also intersected into ``lo``, ``hi`` (replacing them
+        where they would not meet)."""
         obs = self.observer
-        w_now = obs.measured_deficit(dq)
         if w_now is None:
             return False
         beta = obs.smoothing
